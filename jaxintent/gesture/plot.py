@@ -10,7 +10,7 @@ import numpy as np
 
 from jaxintent.data.types import Reaches
 from jaxintent.gesture import interaction, promp
-from jaxintent.robot import kinematics
+from jaxintent.arm import kinematics
 from jaxintent.scenario import Scenario
 
 

@@ -46,8 +46,8 @@ from ml_collections import config_dict
 
 from jaxintent.gesture import MoIPParams, condition_on_end_point, promp
 from jaxintent.gesture.interaction import robot_primitive
-from jaxintent.robot import kinematics
-from jaxintent.robot.kinematics import MINIMUM_JERK_PEAK_SPEED, minimum_jerk
+from jaxintent.arm import kinematics
+from jaxintent.arm.kinematics import MINIMUM_JERK_PEAK_SPEED, minimum_jerk
 from jaxintent.robot.scene import Scene
 
 NUM_PICK_SEGMENTS = 4              # reach above, descend, close the gripper, lift

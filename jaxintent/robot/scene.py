@@ -29,7 +29,7 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from jaxintent.robot import kinematics
+from jaxintent.arm import kinematics
 from jaxintent.scenario import Scenario
 
 # Visual sizes (m); none of them enters the physics (every added geom is contact-free).

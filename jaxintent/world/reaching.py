@@ -51,8 +51,8 @@ import numpy as np
 from ml_collections import config_dict
 
 from jaxintent.data.types import TRACKER_RATE, Reaches
-from jaxintent.robot import kinematics
-from jaxintent.robot.kinematics import MINIMUM_JERK_PEAK_SPEED, minimum_jerk
+from jaxintent.arm import kinematics
+from jaxintent.arm.kinematics import MINIMUM_JERK_PEAK_SPEED, minimum_jerk
 from jaxintent.scenario import Scenario
 
 

@@ -5,7 +5,7 @@ import doctest
 import pytest
 
 from jaxintent.gesture import _gaussian, promp
-from jaxintent.robot import kinematics
+from jaxintent.arm import kinematics
 
 
 @pytest.mark.parametrize("module", [_gaussian, promp, kinematics], ids=lambda m: m.__name__)

@@ -13,7 +13,7 @@ from jaxintent import cli, gesture
 from jaxintent.config import load_config
 from jaxintent.data.types import Episodes, Reaches
 from jaxintent.gesture import interaction, promp
-from jaxintent.robot import kinematics
+from jaxintent.arm import kinematics
 from jaxintent.scenario import Scenario
 from jaxintent.world import reaching
 from tests.helpers import assert_close

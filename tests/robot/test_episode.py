@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from jaxintent.gesture import condition_on_end_point
-from jaxintent.robot import episode, kinematics
+from jaxintent.arm import kinematics
+from jaxintent.robot import episode
 from jaxintent.robot.episode import (
     INVALID,
     MISSED,

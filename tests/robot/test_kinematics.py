@@ -6,8 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from jaxintent.robot import kinematics
-from jaxintent.robot.kinematics import ARM, ARM_XML
+from jaxintent.arm import kinematics
+from jaxintent.arm.kinematics import ARM, ARM_XML
 
 # Published Panda figures (Franka Emika FCI documentation), the reference for arm.xml.
 PANDA_A = [0, 0, 0, 0.0825, -0.0825, 0, 0.088]

@@ -4,7 +4,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from jaxintent.robot import kinematics, scene
+from jaxintent.arm import kinematics
+from jaxintent.robot import scene
 from tests.helpers import assert_close
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from jaxintent.config import load_config
 from jaxintent.data.types import TRACKER_RATE
-from jaxintent.robot import kinematics
+from jaxintent.arm import kinematics
 from jaxintent.scenario import Scenario
 from jaxintent.world import reaching
 

@@ -17,7 +17,7 @@
 
   Each link body below is exactly one DH row: its frame at theta = 0 is
   pos = (a, -sin(alpha) d, cos(alpha) d), quat = RotX(alpha), and its hinge turns about
-  the body's z axis through the body's origin. jaxintent.robot.kinematics reads the table
+  the body's z axis through the body's origin. jaxintent.arm.kinematics reads the table
   back from these bodies (and refuses a body that is not such a row), so this file is the
   only copy of the numbers. Joint ranges, velocity limits (2.175 rad/s for joints 1-4,
   2.61 rad/s for 5-7) and torque limits (87 N m for joints 1-4, 12 N m for 5-7) are the

@@ -10,7 +10,7 @@ base stands at ``scenario.robot_base``, turned by ``scenario.robot_yaw`` about z
 
 Example:
   >>> import jax.numpy as jnp
-  >>> from jaxintent.robot import kinematics
+  >>> from jaxintent.arm import kinematics
   >>> p, r = kinematics.forward_kinematics(jnp.asarray(kinematics.ARM.home))
   >>> [round(float(v), 3) for v in p]
   [0.307, 0.0, 0.487]

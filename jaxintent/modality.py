@@ -1,0 +1,128 @@
+"""The Modality interface: the pure functions that train and apply one classifier.
+
+A modality is a NamedTuple of functions, in the spirit of ``optax.GradientTransformation``:
+nothing in it holds state, and everything the pipeline needs to train a classifier, apply
+it to multimodal episodes and keep it on disk is one field. The pipeline
+(``jaxintent.pipeline``), the stress test, the configs and the results iterate a registry
+of modalities (``jaxintent.pipeline.registry``) and name none.
+
+The one rule for unavailable observations: ``predict_episodes`` returns an availability
+mask beside the log-probabilities, and a row whose ``available`` is False holds
+``UNAVAILABLE`` (0.0) in every entry -- finite, so that gradients and XLA stay clean, and
+not a distribution, so that it is never mistaken for one. Fusion ignores such rows through
+the mask (``jaxintent.fuse``); a uniform distribution is never smuggled in instead.
+
+Adding a modality (a cue from the direction of the reach, say)::
+
+    def fit(reaches, scenario, config, *, key, progress=False):
+        ...                                    # -> params (a pytree)
+
+    def predict_episodes(params, episodes, scenario, config):
+        ...                                    # -> (log_probs [E, K], available [E])
+
+    pointing = Modality(
+        name="pointing", train_field="gesture", episode_field="gesture",
+        default_config=lambda: config_dict.ConfigDict({"scale": 0.1}),
+        fit=fit, predict_episodes=predict_episodes,
+        save=functools.partial(checkpoint.save, format="pointing/1"),
+        load=functools.partial(checkpoint.load, PointingParams, format="pointing/1"))
+    registry.register(pointing)                # now in every run, subset and report
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, NamedTuple, Protocol
+
+import jax
+import numpy as np
+from ml_collections import config_dict
+
+from jaxintent.data.types import Dataset, Episodes
+from jaxintent.scenario import Scenario
+
+UNAVAILABLE = 0.0  # every entry of a log-probability row whose modality is unavailable
+
+
+class FitFn(Protocol):
+    def __call__(self, data: Any, scenario: Scenario, config: config_dict.ConfigDict, *,
+                 key: jax.Array, progress: bool = False) -> Any: ...
+
+
+class PredictFn(Protocol):
+    def __call__(self, params: Any, episodes: Episodes, scenario: Scenario,
+                 config: config_dict.ConfigDict) -> tuple[jax.Array, jax.Array]: ...
+
+
+def _no_summary(params: Any) -> dict[str, Any]:
+    del params
+    return {}
+
+
+class Modality(NamedTuple):
+    """One modality's classifier, as pure functions.
+
+    Attributes:
+      name: the name every result uses (``"speech"``); also the config section that holds
+        its settings.
+      train_field: the ``Dataset`` field ``fit`` trains on (``"keywords"``, ``"gesture"``,
+        ``"gaze"``, ``"objects"``).
+      episode_field: the ``Episodes`` field ``predict_episodes`` reads; when a degradation
+        leaves that field untouched, the pipeline reuses the clean predictions.
+      default_config: ``() -> ConfigDict``, the defaults with their reasons.
+      fit: ``fit(data, scenario, config, *, key, progress=False) -> params``; deterministic
+        given ``key`` (fits without randomness ignore it); ``progress`` lets a long fit show
+        a progress bar.
+      predict_episodes: ``(params, episodes, scenario, config) -> (log_probs [E, K],
+        available [E] bool)``, log-probabilities over the scenario's intentions; rows with
+        ``available`` False hold ``UNAVAILABLE``.
+      save: ``(params, path) -> Path``, a checkpoint of the fitted parameters.
+      load: ``(path) -> params``; ``ValueError`` naming the file if it is not one.
+      summary: ``(params) -> dict``, what the fit recorded about itself (JSON-ready), for
+        ``results.json``.
+    """
+
+    name: str
+    train_field: str
+    episode_field: str
+    default_config: Callable[[], config_dict.ConfigDict]
+    fit: FitFn
+    predict_episodes: PredictFn
+    save: Callable[[Any, str | Path], Path]
+    load: Callable[[str | Path], Any]
+    summary: Callable[[Any], dict[str, Any]] = _no_summary
+
+
+def training_data(modality: Modality, dataset: Dataset) -> Any:
+    """The part of ``dataset`` that ``modality`` trains on; ``ValueError`` if it is absent."""
+    data = getattr(dataset, modality.train_field, None)
+    if data is None:
+        raise ValueError(f"dataset has no {modality.train_field!r} data, which the "
+                         f"{modality.name} modality trains on")
+    return data
+
+
+def check_predictions(modality: Modality, log_probs, available, num_episodes: int,
+                      num_intentions: int) -> tuple[np.ndarray, np.ndarray]:
+    """Boundary check of a modality's ``predict_episodes`` output, as numpy arrays.
+
+    Returns ``(log_probs [E, K] float32, available [E] bool)`` with unavailable rows set to
+    ``UNAVAILABLE``. Raises ``ValueError`` naming the modality for a wrong shape or a
+    non-finite entry in an available row.
+    """
+    lp = np.asarray(log_probs, np.float32)
+    ok = np.asarray(available)
+    if lp.shape != (num_episodes, num_intentions) or ok.shape != (num_episodes,):
+        raise ValueError(f"{modality.name}.predict_episodes returned log_probs {lp.shape} and "
+                         f"available {ok.shape}; expected ({num_episodes}, {num_intentions}) "
+                         f"and ({num_episodes},)")
+    if ok.dtype != bool:
+        raise ValueError(f"{modality.name}.predict_episodes: available must be bool, got "
+                         f"{ok.dtype}")
+    bad = ok & ~np.isfinite(lp).all(axis=1)
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{modality.name}.predict_episodes: episode {row} is available but "
+                         f"its log-probabilities are not finite: {lp[row].tolist()}")
+    return np.where(ok[:, None], lp, np.float32(UNAVAILABLE)), ok
