@@ -22,6 +22,7 @@ from _common import median_time, parser, write
 
 from jaxintent import speech
 from jaxintent.speech import _train
+from jaxintent.speech._augment import Augmentation
 
 PRESETS = {
     "quick": {"batches": (1, 16, 256), "train_batches": (64,), "repeat": 5},
@@ -172,19 +173,17 @@ def bench_training(name, variables, net, front, device, batch, repeat) -> dict:
     audio = jnp.asarray(rng.integers(-3000, 3000, (512, 16000), dtype=np.int16))
     noise = jnp.asarray(rng.integers(-3000, 3000, (4, 32000), dtype=np.int16))
     tx = _train._optimizer(_train.Optimizer("sgd", 0.1, (), 0.9, 1e-5))
-    augmentation = _train.Augmentation(1600, 0.8, 0.1, 0.5, (4800, 9600))
+    augmentation = Augmentation(1600, 0.8, 0.1, 0.5, (4800, 9600))
     index = jnp.asarray(rng.integers(0, 512, batch))
     silent = jnp.zeros(batch, bool)
     labels = jnp.asarray(rng.integers(0, NUM_LABELS, batch))
     context = jnp.arange(512)
     # Copies: the step donates its state, and ``variables`` is used again afterwards.
-    params = jax.tree.map(jnp.copy, variables["params"])
-    state = [_train._TrainState(params, jax.tree.map(jnp.copy, variables.get("batch_stats", {})),
-                                tx.init(params))]
+    state = [_train._new_state(model, jax.tree.map(jnp.copy, variables), tx)]
 
     def jax_step():
         state[0], loss = _train._train_step(state[0], audio, noise, context, index, silent,
-                                            labels, jax.random.key(1), model=model, tx=tx,
+                                            labels, jax.random.key(1),
                                             augmentation=augmentation)
         loss.block_until_ready()
 

@@ -3,14 +3,18 @@
     python benchmarks/table.py                 # print the tables
     python benchmarks/table.py --write-readme  # put them between the README's markers
     python benchmarks/table.py --check         # exit 1 if the README's tables are stale
+                                               # (2 if a result or the markers are missing)
 
 For each benchmark and device (the GPU's name, else the CPU's cores and model) only the
 newest result (its ``created`` stamp) is used. A headline row states what was measured and
 at what size, jaxintent's figure, its peer's, the ratio (jaxintent's speed over the
 peer's) and, where the benchmark measured one, how near jaxintent came to the device's
 floor (copy bandwidth or dense-matmul rate). A second table lists how the figures change
-with the problem size. A result lacking a field loses only the rows that need it.
-Standard library only: nothing here imports JAX.
+with the problem size. A result lacking a field the table needs, or holding one in the
+wrong shape, is an error that names its file and the field (exit status 2), so a renamed
+field cannot silently drop a row; a result with nothing to compare (scikit-learn skipped at
+every size, an empty list of measurements) simply has no row. Standard library only:
+nothing here imports JAX.
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ import json
 import math
 import re
 import sys
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import NamedTuple
 
@@ -32,8 +36,8 @@ END = "<!-- performance table: end -->"
 COMMAND = "python benchmarks/table.py --write-readme"
 # Table order; a benchmark not named here is left out (there is no builder for it).
 ORDER = ("fusion", "svm", "gesture", "speech", "speech-training", "robot", "robot-handovers")
-# What a result may lack or hold in the wrong shape; such a row is skipped.
-MISSING = (KeyError, TypeError, ValueError, IndexError, ZeroDivisionError, AttributeError)
+# What a field held in the wrong shape raises while a row is built.
+MALFORMED = (TypeError, ValueError, IndexError, ZeroDivisionError, AttributeError)
 
 
 class Row(NamedTuple):
@@ -140,65 +144,67 @@ def newest(records: Iterable[dict]) -> dict[tuple[str, str], dict]:
     return best
 
 
-def _each(items: Iterable, build: Callable) -> Iterator:
-    """``build(item)`` for each item, skipping the items lacking what it needs."""
-    for item in items:
-        try:
-            yield build(item)
-        except MISSING:
-            continue
+class BadResult(Exception):
+    """A benchmark result lacks a field the table needs, or holds one in the wrong shape."""
 
 
-def _one(build: Callable[[], Row]) -> list[Row]:
+def _from(record: dict, build: Callable[[dict], list]) -> list:
+    """``build(record)``, with a missing or malformed field reported by file and key."""
+    where = f"{record['_file']} ({record['benchmark']} result)"
     try:
-        return [build()]
-    except MISSING:
-        return []
+        return build(record)
+    except KeyError as e:
+        raise BadResult(f"{where}: no field {e.args[0]!r}; a field renamed in the benchmark "
+                        "must be renamed in benchmarks/table.py too") from None
+    except MALFORMED as e:
+        raise BadResult(f"{where}: a field has the wrong shape: {type(e).__name__}: {e}"
+                        ) from None
 
 
 # --- per benchmark: headline rows ------------------------------------------------------
 
 
 def _default_fusion_rows(record: dict) -> list[dict]:
-    rows = [r for r in record["rows"] if r.get("implementation", "default") == "default"]
+    rows = [r for r in record["rows"] if r["implementation"] == "default"]
     return sorted(rows, key=lambda r: r["n"])
 
 
 def _fusion(record: dict) -> list[Row]:
-    def build():
-        r = _default_fusion_rows(record)[-1]
-        shape = (f" (M={record['M']}, K={record['K']})" if "M" in record and "K" in record
-                 else "")
-        return Row("fusion", f"fuse {record.get('subsets', 15)} subsets{shape}, "
-                   f"N={_count(r['n'])}",
-                   _rate(r["jax_examples_per_s"], "ex"), "numpy",
-                   _rate(r["numpy_examples_per_s"], "ex"), _ratio(r["ratio_vs_numpy"]),
-                   _floor(r, "fraction_of_copy_bandwidth", "copy bandwidth"))
-    return _one(build)
+    rows = _default_fusion_rows(record)
+    if not rows:
+        return []
+    r = rows[-1]
+    return [Row("fusion", f"fuse {record['subsets']} subsets (M={record['M']}, "
+                f"K={record['K']}), N={_count(r['n'])}",
+                _rate(r["jax_examples_per_s"], "ex"), "numpy",
+                _rate(r["numpy_examples_per_s"], "ex"), _ratio(r["ratio_vs_numpy"]),
+                _floor(r, "fraction_of_copy_bandwidth", "copy bandwidth"))]
 
 
 def _floor(row: dict, key: str, of: str) -> str:
-    return _percent(row[key], of) if isinstance(row.get(key), int | float) else ""
+    """The share of the device's floor; empty where the benchmark could not measure it."""
+    return "" if row[key] is None else _percent(row[key], of)
 
 
 def _svm(record: dict) -> list[Row]:
+    # Rows without `fit_speedup` are sizes where scikit-learn was skipped (too slow).
     rows = sorted((r for r in record["rows"] if "fit_speedup" in r), key=lambda r: r["samples"])
-    shape = (f", {record['classes']} classes, {record['features']} features"
-             if "classes" in record and "features" in record else "")
+    if not rows:
+        return []
+    r = rows[-1]
+    shape = f", {record['classes']} classes, {record['features']} features"
 
     def fit():
-        r = rows[-1]
         return Row("svm", f"fit with 5-fold Platt scaling, {r['samples']:,} samples{shape}",
                    _seconds(r["jax_fit_s"]), "scikit-learn `SVC`", _seconds(r["sklearn_fit_s"]),
                    _ratio(r["sklearn_fit_s"] / r["jax_fit_s"]))
 
     def predict():
-        r = rows[-1]
         return Row("svm", f"predict probabilities, {r['samples']:,} samples",
                    _seconds(r["jax_predict_s"]), "scikit-learn `SVC`",
                    _seconds(r["sklearn_predict_s"]),
                    _ratio(r["sklearn_predict_s"] / r["jax_predict_s"]))
-    return _one(fit) + _one(predict)
+    return [fit(), predict()]
 
 
 def _gesture(record: dict) -> list[Row]:
@@ -208,22 +214,22 @@ def _gesture(record: dict) -> list[Row]:
                    _seconds(t["jaxintent"]), "numpy/scipy", _seconds(t["numpy_scipy"]),
                    _ratio(t["numpy_scipy"] / t["jaxintent"]))
 
-    def condition():
-        r = sorted(record["conditioning"], key=lambda r: r["n"])[-1]
+    def condition(r):
         return Row("gesture",
                    f"condition on end point, [{record['time_samples']}, 7] trajectories, "
                    f"N={_count(r['n'])}",
                    _rate(r["jax_trajectories_per_s"], "traj"), "numpy/scipy",
                    _rate(r["numpy_trajectories_per_s"], "traj"), _ratio(r["ratio_vs_numpy"]),
                    _floor(r, "fraction_of_copy_bandwidth", "copy bandwidth"))
-    return _one(fit) + _one(condition)
+    conditioning = sorted(record["conditioning"], key=lambda r: r["n"])
+    return [fit()] + [condition(r) for r in conditioning[-1:]]
 
 
 def _torch(record: dict) -> str:
-    device = str(record.get("torch_device", "")).split(":")[0]
+    device = str(record["torch_device"]).split(":")[0]
     if device == "cuda":
         return "PyTorch (CUDA)"
-    threads = record.get("torch_threads")
+    threads = record["torch_threads"]
     return f"PyTorch (CPU, {threads} threads)" if threads else "PyTorch"
 
 
@@ -240,19 +246,18 @@ def _speech(record: dict) -> list[Row]:
         return Row("speech", f"`{r['model']}` training step, batch {r['batch']:,}",
                    _seconds(r["jax_step_s"]), peer, _seconds(r["torch_step_s"]),
                    _ratio(r["torch_step_s"] / r["jax_step_s"]))
-    return (list(_each(_by_model_and_batch(record.get("inference", [])), infer))
-            + list(_each(_by_model_and_batch(record.get("training", [])), train)))
+    return ([infer(r) for r in _by_model_and_batch(record["inference"])]
+            + [train(r) for r in _by_model_and_batch(record["training"])])
 
 
 def _by_model_and_batch(rows: list) -> list:
-    dicts = [r for r in rows if isinstance(r, dict)]
-    return sorted(dicts, key=lambda r: (str(r.get("model")), str(r.get("batch")).zfill(12)))
+    return sorted(rows, key=lambda r: (str(r["model"]), str(r["batch"]).zfill(12)))
 
 
 def _speech_training(record: dict) -> list[Row]:
     def run(r):
         return Row("speech-training", f"whole training run `{r['spec']}`", _seconds(r["fit_s"]))
-    return list(_each(record["records"], run))
+    return [run(r) for r in record["records"]]
 
 
 def _robot_best(record: dict) -> tuple[dict, dict]:
@@ -264,31 +269,24 @@ def _robot_best(record: dict) -> tuple[dict, dict]:
 
 
 def _robot(record: dict) -> list[Row]:
-    def build():
-        best = record["best_env_steps_per_s"]
-        ratio = record.get("mjx_over_rollout", best["mjx"] / best["rollout"])
-        try:
-            mjx, c = _robot_best(record)
-            sizes = f" (batch: MJX {mjx['batch']:,}, rollout {c['batch']:,})"
-            threads = f", {c['threads']} threads" if c.get("threads") else ""
-        except MISSING:
-            sizes = threads = ""
-        return Row("robot",
-                   f"MJX handover simulation, {record['steps_per_episode']:,} steps/episode"
-                   f"{sizes}", _rate(best["mjx"], "env-steps"),
-                   f"MuJoCo C `mujoco.rollout` (physics only{threads})",
-                   _rate(best["rollout"], "env-steps"), _ratio(ratio))
-    return _one(build)
+    best = record["best_env_steps_per_s"]
+    mjx, c = _robot_best(record)
+    # `threads` is null where os.cpu_count() could not tell.
+    threads = f", {c['threads']} threads" if c["threads"] else ""
+    return [Row("robot",
+                f"MJX handover simulation, {record['steps_per_episode']:,} steps/episode "
+                f"(batch: MJX {mjx['batch']:,}, rollout {c['batch']:,})",
+                _rate(best["mjx"], "env-steps"),
+                f"MuJoCo C `mujoco.rollout` (physics only{threads})",
+                _rate(best["rollout"], "env-steps"), _ratio(record["mjx_over_rollout"]))]
 
 
 def _robot_handovers(record: dict) -> list[Row]:
-    def build():
-        return Row("robot-handovers",
-                   f"plan + simulate {record['episodes']:,} handovers, "
-                   f"{record['steps']:,} steps each",
-                   f"{_seconds(record['total_s'])} "
-                   f"({_rate(record['env_steps_per_s'], 'env-steps')} simulating)")
-    return _one(build)
+    return [Row("robot-handovers",
+                f"plan + simulate {record['episodes']:,} handovers, "
+                f"{record['steps']:,} steps each",
+                f"{_seconds(record['total_s'])} "
+                f"({_rate(record['env_steps_per_s'], 'env-steps')} simulating)")]
 
 
 HEADLINES: dict[str, Callable[[dict], list[Row]]] = {
@@ -314,36 +312,33 @@ def _scaling(record: dict) -> list[tuple[str, str]]:
     out = []
 
     def add(what, rows, size, figure, label):
-        series = _series(_each(rows, lambda r: (size(r), figure(r))), label)
+        series = _series([(size(r), figure(r)) for r in rows], label)
         if series:
             out.append((f"{name}: {what}", series))
 
     def with_ratio(rate, unit, ratio):
         return lambda r: f"{_rate(r[rate], unit)} ({_ratio(r[ratio])})"
 
-    try:
-        if name == "fusion":
-            add("examples/s (× numpy)", _default_fusion_rows(record), lambda r: _count(r["n"]),
-                with_ratio("jax_examples_per_s", "ex", "ratio_vs_numpy"), "N")
-        elif name == "gesture":
-            add("conditioned trajectories/s (× numpy)",
-                sorted(record["conditioning"], key=lambda r: r["n"]), lambda r: _count(r["n"]),
-                with_ratio("jax_trajectories_per_s", "traj", "ratio_vs_numpy"), "N")
-        elif name == "svm":
-            add("fit time (× scikit-learn)", sorted(record["rows"], key=lambda r: r["samples"]),
-                lambda r: f"{r['samples']:,}",
-                lambda r: _seconds(r["jax_fit_s"]) + (f" ({_ratio(r['fit_speedup'])})"
-                                                      if "fit_speedup" in r else ""), "samples")
-        elif name == "robot":
-            rows = sorted(record["rows"], key=lambda r: r["batch"])
-            add("MJX env-steps/s", [r for r in rows if r["backend"] == "mjx"],
-                lambda r: f"{r['batch']:,}", lambda r: _rate(r["env_steps_per_s"], "env-steps"),
-                "batch")
-            add("`mujoco.rollout` physics env-steps/s",
-                [r for r in rows if r["backend"] == "rollout"], lambda r: f"{r['batch']:,}",
-                lambda r: _rate(r["physics_env_steps_per_s"], "env-steps"), "batch")
-    except MISSING:
-        pass
+    if name == "fusion":
+        add("examples/s (× numpy)", _default_fusion_rows(record), lambda r: _count(r["n"]),
+            with_ratio("jax_examples_per_s", "ex", "ratio_vs_numpy"), "N")
+    elif name == "gesture":
+        add("conditioned trajectories/s (× numpy)",
+            sorted(record["conditioning"], key=lambda r: r["n"]), lambda r: _count(r["n"]),
+            with_ratio("jax_trajectories_per_s", "traj", "ratio_vs_numpy"), "N")
+    elif name == "svm":
+        add("fit time (× scikit-learn)", sorted(record["rows"], key=lambda r: r["samples"]),
+            lambda r: f"{r['samples']:,}",
+            lambda r: _seconds(r["jax_fit_s"]) + (f" ({_ratio(r['fit_speedup'])})"
+                                                  if "fit_speedup" in r else ""), "samples")
+    elif name == "robot":
+        rows = sorted(record["rows"], key=lambda r: r["batch"])
+        add("MJX env-steps/s", [r for r in rows if r["backend"] == "mjx"],
+            lambda r: f"{r['batch']:,}", lambda r: _rate(r["env_steps_per_s"], "env-steps"),
+            "batch")
+        add("`mujoco.rollout` physics env-steps/s",
+            [r for r in rows if r["backend"] == "rollout"], lambda r: f"{r['batch']:,}",
+            lambda r: _rate(r["physics_env_steps_per_s"], "env-steps"), "batch")
     return out
 
 
@@ -363,15 +358,15 @@ def _markdown(header: list[str], rows: list[list[str]]) -> list[str]:
 
 
 def headline_rows(results: Path) -> list[list[str]]:
-    """The headline table's cells, one list per row, from the newest records."""
+    """The headline table's cells, one list per row, from the newest records.
+
+    Raises:
+      BadResult: naming the JSON file and the field it lacks (or holds in the wrong shape).
+    """
     chosen = newest(load_results(results))
     rows = []
     for key in sorted((k for k in chosen if k[0] in HEADLINES), key=_order):
-        try:
-            built = HEADLINES[key[0]](chosen[key])
-        except MISSING:
-            continue
-        for r in built:
+        for r in _from(chosen[key], HEADLINES[key[0]]):
             peer = f"{r.peer}: {r.peer_figure}" if r.peer and r.peer_figure else r.peer
             rows.append([key[1], r.benchmark, r.figure, r.ours, peer, r.ratio, r.floor])
     return rows
@@ -382,7 +377,7 @@ def scaling_rows(results: Path) -> list[list[str]]:
     chosen = newest(load_results(results))
     return [[key[1], what, series] for key in sorted((k for k in chosen if k[0] in HEADLINES),
                                                      key=_order)
-            for what, series in _scaling(chosen[key])]
+            for what, series in _from(chosen[key], _scaling)]
 
 
 def render(results: Path = RESULTS) -> str:
@@ -455,7 +450,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{args.readme}: the performance table matches {args.results}")
         else:
             print(render(args.results), end="")
-    except MarkersMissing as e:
+    except (MarkersMissing, BadResult) as e:
         print(f"table.py: {e}", file=sys.stderr)
         return 2
     return 0

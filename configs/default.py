@@ -6,8 +6,9 @@ this file composes them and states only where the main job departs from them.
 
 from ml_collections import config_dict
 
-from jaxintent import gaze, gesture, objects, reliability, speech
+from jaxintent import reliability
 from jaxintent.configs import kitchen
+from jaxintent.pipeline import registry
 from jaxintent.world import gaze as world_gaze
 from jaxintent.world import placements as world_placements
 from jaxintent.world import reaching
@@ -25,11 +26,9 @@ def get_config() -> config_dict.ConfigDict:
     c.world.speech = world_speech.default_config()
     c.world.gaze = world_gaze.default_config()
     c.world.objects = world_placements.default_config()
-    # Classifiers, one section per modality.
-    c.gesture = gesture.default_config()
-    c.speech = speech.default_config()
-    c.gaze = gaze.default_config()
-    c.objects = objects.default_config()
+    # Classifiers: one section per registered modality, named after it.
+    for modality in registry.modalities():
+        c[modality.name] = modality.default_config()
     # Fusion reliability is fitted on episodes that are neither training nor test data.
     c.world.calibration_episodes_per_intention = 10
     # Degraded sensing under which fixed and learned fusion are compared (applied to the

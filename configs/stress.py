@@ -9,8 +9,9 @@ robot, gate and stress sections are the defaults beside their code.
 
 from ml_collections import config_dict
 
+from jaxintent import stress
 from jaxintent.configs import default
-from jaxintent.robot import episode, gate, stress
+from jaxintent.robot import episode, gate
 
 
 def get_config() -> config_dict.ConfigDict:

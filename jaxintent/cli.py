@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
 from collections.abc import Sequence
 
@@ -75,7 +76,32 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 1
+    _log_to_stderr(quiet=bool(getattr(args, "quiet", False)))
     return int(args._run(args) or 0)
+
+
+def _log_to_stderr(*, quiet: bool) -> None:
+    """The library's messages (the ``jaxintent`` logger) as ``[jaxintent] ...`` lines on
+    stderr; ``--quiet`` keeps only warnings. Set once per process: the library itself
+    never configures logging (a notebook's handlers stay as they are)."""
+    logger = logging.getLogger("jaxintent")
+    logger.setLevel(logging.WARNING if quiet else logging.INFO)
+    if not any(isinstance(h, _Stderr) for h in logger.handlers):
+        handler = _Stderr()
+        handler.setFormatter(logging.Formatter("[jaxintent] %(message)s"))
+        logger.addHandler(handler)
+
+
+class _Stderr(logging.StreamHandler):
+    """Writes to whatever ``sys.stderr`` is at the time (pytest swaps it per test)."""
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value):
+        del value
 
 
 if __name__ == "__main__":

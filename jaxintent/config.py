@@ -96,9 +96,10 @@ def _get_config(spec: str | Path) -> ConfigDict:
 
 
 def _shipped_dir() -> Path:
-    import jaxintent.configs as shipped
-
-    return Path(shipped.__file__).resolve().parent
+    # Found, not imported: the shipped configs compose the modalities and the robot, which
+    # sit above this core module (configs are looked up by name, like plugins).
+    spec = importlib.util.find_spec("jaxintent.configs")
+    return Path(spec.origin).resolve().parent
 
 
 def available_configs() -> list[str]:

@@ -16,8 +16,6 @@ from typing import Any
 
 import numpy as np
 
-MODALITIES: tuple[str, ...] = ("speech", "gesture", "gaze", "objects")
-
 
 @dataclasses.dataclass(frozen=True)
 class Intention:
@@ -57,7 +55,9 @@ class Scenario:
       robot_yaw: rotation of the robot base about z (radians).
       unknown_words: words that appear in command sentences but name no intention.
       sentence_templates: command templates, each with one ``{keyword}`` slot.
-      modalities: the modality order of every ``[..., M, K]`` array.
+
+    The modalities (and their order in ``[..., M, K]`` arrays) are not part of the
+    scenario: they are the registry's (``jaxintent.pipeline.registry``).
     """
 
     intentions: tuple[Intention, ...]
@@ -73,7 +73,6 @@ class Scenario:
     robot_yaw: float
     unknown_words: tuple[str, ...]
     sentence_templates: tuple[str, ...]
-    modalities: tuple[str, ...] = MODALITIES
 
     def __post_init__(self):
         k, n = len(self.intentions), len(self.objects)
@@ -97,8 +96,6 @@ class Scenario:
         for t in self.sentence_templates + sum((i.templates for i in self.intentions), ()):
             if t.count("{keyword}") != 1:
                 raise ValueError(f"sentence template {t!r} must hold exactly one '{{keyword}}'")
-        if tuple(self.modalities) != MODALITIES:
-            raise ValueError(f"scenario modalities must be {MODALITIES}, got {self.modalities}")
 
     @property
     def intention_names(self) -> tuple[str, ...]:
@@ -140,8 +137,11 @@ class Scenario:
     def from_dict(cls, d: Mapping[str, Any]) -> Scenario:
         """Builds a scenario from a mapping (a config section or a manifest entry)."""
         d = dict(d)
+        # Manifests of format version 1 stored the modality order in the scenario; it
+        # belongs to the registry now and is ignored.
+        d.pop("modalities", None)
         fields = {f.name for f in dataclasses.fields(cls)}
-        missing = sorted(f for f in fields - set(d) if f != "modalities")
+        missing = sorted(fields - set(d))
         if missing:
             raise ValueError(f"scenario is missing fields {missing}")
         unknown = sorted(set(d) - fields)

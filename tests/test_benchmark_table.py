@@ -2,6 +2,7 @@
 
 import importlib.util
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -99,26 +100,56 @@ def test_newest_per_benchmark_and_device(tmp_path):
                                             ("NVIDIA H100 80GB HBM3", "7×")]
 
 
-def test_a_missing_field_skips_only_its_row(tmp_path):
+def _copy_results(tmp_path, prefix):
+    """The committed JSON in ``tmp_path``, and the newest record of ``prefix`` read back."""
     for path in RESULTS.glob("*.json"):
-        if not path.name.startswith("fusion-"):  # the only fusion record is the broken one
-            shutil.copy(path, tmp_path)
-    speech = sorted(tmp_path.glob("speech-cpu*.json"))
-    if not speech:
-        pytest.skip("no speech JSON committed")
-    record = json.loads(speech[-1].read_text())
-    full = len(table.headline_rows(tmp_path))
-    del record["inference"][0]["torch_s"]
-    del record["training"]
-    speech[-1].write_text(json.dumps(record))
-    (tmp_path / "fusion-x.json").write_text(json.dumps({"benchmark": "fusion", "rows": [{}]}))
+        shutil.copy(path, tmp_path)
+    paths = sorted(tmp_path.glob(f"{prefix}*.json"))
+    if not paths:
+        pytest.skip(f"no {prefix} JSON committed")
+    return paths[-1], json.loads(paths[-1].read_text())
+
+
+def test_a_renamed_field_is_an_error_naming_the_file_and_the_key(tmp_path, capsys):
+    path, record = _copy_results(tmp_path, "speech-cpu")
+    record["inference"][0]["torch_seconds"] = record["inference"][0].pop("torch_s")
+    path.write_text(json.dumps(record))
+    for render in (table.headline_rows, table.render):
+        with pytest.raises(table.BadResult, match=rf"^{re.escape(path.name)} .*'torch_s'"):
+            render(tmp_path)
+    readme = _readme(tmp_path)
+    table.write_readme(readme, RESULTS)
+    args = ["--readme", str(readme), "--results", str(tmp_path)]
+    assert table.main([*args, "--check"]) == 2
+    err = capsys.readouterr().err
+    assert path.name in err and "'torch_s'" in err
+    assert table.main([*args, "--write-readme"]) == 2
+    assert table.render(RESULTS) in readme.read_text()  # left as it was
+
+
+def test_a_field_of_the_wrong_shape_is_an_error_naming_the_file(tmp_path):
+    path, record = _copy_results(tmp_path, "gesture-")
+    record["fit_s"]["jaxintent"] = "fast"
+    path.write_text(json.dumps(record))
+    with pytest.raises(table.BadResult, match=rf"^{re.escape(path.name)} .*wrong shape"):
+        table.headline_rows(tmp_path)
+
+
+def test_nothing_to_compare_is_no_row_and_no_error(tmp_path):
+    path, record = _copy_results(tmp_path, "svm-")
+    full = table.headline_rows(tmp_path)
+    # scikit-learn skipped at every size (--sklearn-budget): no row to compare with.
+    for row in record["rows"]:
+        for field in ("sklearn_fit_s", "sklearn_predict_s", "sklearn_accuracy", "mean_abs_dp",
+                      "fit_speedup", "predict_speedup"):
+            row.pop(field)
+        row["sklearn"] = "skipped: fit estimated at 900 s > --sklearn-budget"
+    path.write_text(json.dumps(record))
     (tmp_path / "broken.json").write_text("{not json")
     (tmp_path / "run-x.json").write_text(json.dumps({"runs": []}))
     rows = table.headline_rows(tmp_path)
-    assert len(rows) == full - 1 - len(json.loads((RESULTS / speech[-1].name).read_text())
-                                       ["training"])
-    assert "fusion" not in {r[1] for r in rows}
-    table.render(tmp_path)
+    assert rows == [r for r in full if r[1] != "svm"]
+    assert "svm: fit time" in table.render(tmp_path)  # the JAX times still scale
 
 
 def test_fusion_rows_and_scaling(tmp_path):

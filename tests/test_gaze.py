@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxintent import gaze
+from jaxintent import gaze, objects
 from jaxintent.config import load_config
 from jaxintent.data.types import Episodes, GazeRecordings
 from jaxintent.scenario import Scenario
@@ -125,3 +125,25 @@ def test_predict_episodes_masks_missing_gaze(scenario, kitchen, params):
                  atol=1e-5)
     x, _ = gaze.features(test, scenario, config)
     assert_close(log_probs[1:], gaze.predict_log_proba(params, jnp.asarray(x))[1:])
+
+
+def test_modality_checkpoint_round_trips(tmp_path, scenario, kitchen, params):
+    fitted = gaze.MODALITY.fit(kitchen[0], scenario, gaze.default_config(),
+                               key=jax.random.key(0))
+    for got, want in zip(fitted, params, strict=True):  # the key is passed through
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
+    loaded = gaze.MODALITY.load(gaze.MODALITY.save(params, tmp_path / "gaze.npz"))
+    assert isinstance(loaded, gaze.SVMParams)
+    for got, want in zip(loaded, params, strict=True):
+        assert np.asarray(got).dtype == np.asarray(want).dtype
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
+
+
+def test_modality_load_rejects_other_files(tmp_path, params):
+    other = objects.save(params, tmp_path / "objects.npz")  # SVMParams too, another format
+    with pytest.raises(ValueError, match=r"objects\.npz: not a 'jaxintent.gaze.SVMParams/1'"):
+        gaze.MODALITY.load(other)
+    text = tmp_path / "notes.npz"
+    text.write_text("not a checkpoint")
+    with pytest.raises(ValueError, match="notes.npz"):
+        gaze.MODALITY.load(text)

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxintent import objects
+from jaxintent import gaze, objects
 from jaxintent.config import load_config
 from jaxintent.data.types import Episodes, ObjectPlacements
 from jaxintent.scenario import Scenario
@@ -69,11 +69,15 @@ def test_labels_outside_the_scenario(scenario, kitchen):
         objects.fit(bad, scenario, objects.default_config(), key=jax.random.key(0))
 
 
+@pytest.fixture(scope="module")
+def params(scenario, kitchen):
+    return objects.fit(kitchen[0], scenario, objects.default_config(), key=jax.random.key(0))
+
+
 @sklearn_probability
-def test_matches_sklearn_on_kitchen_objects(scenario, kitchen):
+def test_matches_sklearn_on_kitchen_objects(scenario, kitchen, params):
     train, test = kitchen
     config = objects.default_config()
-    params = objects.fit(train, scenario, config, key=jax.random.key(0))
     x_train, _ = objects.features(train, scenario, config)
     x_test, _ = objects.features(test, scenario, config)
     assert_matches_sklearn(params, x_train, train.labels, x_test, test.labels)
@@ -82,3 +86,25 @@ def test_matches_sklearn_on_kitchen_objects(scenario, kitchen):
     log_probs, available = objects.predict_episodes(params, episodes, scenario, config)
     assert available.all()
     assert_close(log_probs, objects.predict_log_proba(params, jnp.asarray(x_test, jnp.float32)))
+
+
+def test_modality_checkpoint_round_trips(tmp_path, scenario, kitchen, params):
+    fitted = objects.MODALITY.fit(kitchen[0], scenario, objects.default_config(),
+                                  key=jax.random.key(0))
+    for got, want in zip(fitted, params, strict=True):  # the key is passed through
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
+    loaded = objects.MODALITY.load(objects.MODALITY.save(params, tmp_path / "objects.npz"))
+    assert isinstance(loaded, objects.SVMParams)
+    for got, want in zip(loaded, params, strict=True):
+        assert np.asarray(got).dtype == np.asarray(want).dtype
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
+
+
+def test_modality_load_rejects_other_files(tmp_path, params):
+    other = gaze.save(params, tmp_path / "gaze.npz")  # SVMParams too, another format
+    with pytest.raises(ValueError, match=r"gaze\.npz: not a 'jaxintent.objects.SVMParams/1'"):
+        objects.MODALITY.load(other)
+    text = tmp_path / "notes.npz"
+    text.write_text("not a checkpoint")
+    with pytest.raises(ValueError, match="notes.npz"):
+        objects.MODALITY.load(text)

@@ -3,7 +3,9 @@
 Every fit here sees calibration sets of the same shape, so each kind of fit compiles once.
 """
 
+import ast
 import json
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -18,6 +20,7 @@ import jaxintent as ji
 from jaxintent import cli
 from jaxintent import reliability as rl
 from jaxintent.data.outputs import ClassifierOutputs, save_outputs
+from jaxintent.reliability import _fit, _fuse
 from tests.helpers import assert_close
 
 M, K = 4, 9
@@ -255,10 +258,10 @@ def test_a_classifier_that_is_always_right_keeps_the_dirichlet_fit_finite():
 
 def test_fits_compile_once_per_shape(comparison):
     calibration, test, _ = comparison
-    sizes = (rl._fit_weighted._cache_size(), rl._fit_dirichlet._cache_size())
+    sizes = (_fit._fit_weighted._cache_size(), _fit._fit_dirichlet._cache_size())
     other = synthetic(np.random.default_rng(8), N_CAL)
     rl.compare_methods(other, test, config(max_steps=50, weight_prior_scale=2.0))
-    assert (rl._fit_weighted._cache_size(), rl._fit_dirichlet._cache_size()) == sizes
+    assert (_fit._fit_weighted._cache_size(), _fit._fit_dirichlet._cache_size()) == sizes
 
 
 # --- degenerate input ------------------------------------------------------------------
@@ -366,10 +369,20 @@ def test_bad_parameter_files_name_the_file(tmp_path, record, match):
     assert str(e.value).startswith(f"{path}: ")
 
 
-def test_plot_methods_writes_a_figure(comparison, tmp_path):
+def test_plot_methods_is_a_deprecated_alias_of_the_plots_package(comparison, tmp_path):
     _, _, results = comparison
-    path = rl.plot_methods({"clean": results, "degraded": results}, tmp_path / "f.png")
+    with pytest.deprecated_call(match="use jaxintent.plots.fusion_methods"):
+        path = rl.plot_methods({"clean": results, "degraded": results}, tmp_path / "f.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_reliability_package_does_not_import_matplotlib():
+    # Figures live in jaxintent.plots; the models must import without a plotting stack.
+    for source in Path(rl.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(source.read_text())):
+            if isinstance(node, ast.Import | ast.ImportFrom):
+                names = [a.name for a in node.names] + [getattr(node, "module", None) or ""]
+                assert not any(n.split(".")[0] == "matplotlib" for n in names), source.name
 
 
 def test_command_line_fit_writes_reusable_parameters(comparison, tmp_path, capsys):
@@ -411,7 +424,7 @@ def test_tiled_parameters_pool_repeated_observations():
                              mask.reshape(-1))
     # Bayes: the prior once, each available observation's likelihood multiplied in (its
     # ratios floored at 1e-7, as fuse_dirichlet does for every modality).
-    log_lik = np.stack([np.asarray(rl._log_dirichlet(dirichlet.alpha, lp[i])) for i in range(2)])
+    log_lik = np.stack([np.asarray(_fuse._log_dirichlet(dirichlet.alpha, lp[i])) for i in range(2)])
     ratios = np.maximum(log_lik - log_lik.max(-1, keepdims=True), FLOOR)
     evidence = np.where(mask[..., None], ratios, 0.0).sum((0, 1))
     expected = log_softmax(np.asarray(dirichlet.log_prior) + evidence)

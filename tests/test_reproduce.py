@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from jaxintent import cli, reproduce
+from jaxintent import cli, paper, pipeline
 from jaxintent.fusion import subset_masks
-from jaxintent.scenario import MODALITIES
+from jaxintent.pipeline.registry import MODALITIES
 
 pytestmark = pytest.mark.slow
 
@@ -33,8 +33,8 @@ def test_writes_results_report_and_figures(run):
         assert (out / figure).stat().st_size > 1000, figure
         assert figure in report
     # The paper's figures stand beside ours.
-    for paper in ("0.63", "0.86", "0.59", "0.79", "0.94"):
-        assert paper in report
+    for reported in paper.ACCURACY.values():
+        assert f"{reported:.2f}" in report
     assert {"jaxintent", "jax", "numpy"} <= set(results["versions"])
     assert results["timing_s"]["total"] > 0
 
@@ -53,7 +53,7 @@ def test_schema(run):
         assert np.shape(s["confusion"]) == (k, k)
         for field in ("entropy", "score_difference", "prediction"):
             assert len(s["per_example"][field]) == n
-    assert set(results["claims"]) >= {"a", "b", "c", "d"}
+    assert set(results["claims"]) == set(paper.Claims._fields)
     assert set(results["fusion_methods"]) == {"clean", "speech_noise", "gaze_offset"}
     for condition in results["fusion_methods"].values():
         assert set(condition) == {"iop", "weighted", "dirichlet"}
@@ -84,7 +84,13 @@ def test_numbers_are_internally_consistent(run):
             assert np.isfinite(s[field]) and s[field] >= 0, (name, field)
         assert s["ece"] <= 1 and s["brier"] <= 2 and s["aurc"] <= 1
     # The claims are what the subset table says, not computed elsewhere.
-    assert results["claims"] == json.loads(json.dumps(reproduce.paper_claims(results["subsets"])))
+    table = [pipeline.SubsetMetrics(
+        modalities=tuple(s["modalities"]), **{f: s[f] for f in pipeline.SubsetMetrics._fields
+                                               if f in s and f != "modalities"},
+        entropy=np.asarray(s["per_example"]["entropy"]),
+        score_difference=np.asarray(s["per_example"]["score_difference"]),
+        prediction=np.asarray(s["per_example"]["prediction"])) for s in results["subsets"]]
+    assert results["claims"] == paper.check_claims(table).to_json()
     # The fixed pool of the comparison is the all-four subset of the table.
     full = results["subsets"][-1]
     assert results["fusion_methods"]["clean"]["iop"]["accuracy"] == pytest.approx(

@@ -68,10 +68,12 @@ def run(args: argparse.Namespace) -> int:
         scenario, demos, test = _data(args, config)
         params = gesture.fit(demos, scenario, config.gesture)
         if args.gesture_command == "plot":
+            from jaxintent import plots  # matplotlib only for the figure
+
             intention = (0 if args.intention is None
                          else scenario.intention_index(args.intention))
-            path = gesture.plot_primitives(params, demos, scenario, args.out,
-                                           intention=intention)
+            path = plots.save(plots.gesture_primitives(params, demos, scenario,
+                                                       intention=intention), args.out)
             print(f"wrote {path}")
             return 0
         if test is None:

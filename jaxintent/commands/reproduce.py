@@ -34,8 +34,24 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as e:
         print(f"jaxintent reproduce: {e}", file=sys.stderr)
         return 1
-    full = results["subsets"][-1]
-    print(f"{out}: all four fused accuracy {full['accuracy']:.3f}, mean entropy "
-          f"{full['entropy_mean']:.3f} nats; claims {results['claims']}; "
-          f"{results['timing_s']['total']:.0f} s")
+    print(summary(results, out))
     return 0
+
+
+def summary(results, out) -> str:
+    """A few lines for the terminal: the all-modality fusion and the paper's claims."""
+    full, claims = results.all_fused, results.claims
+    return "\n".join([
+        f"{out}: {len(results.labels)} test episodes, {results.timing_s['total']:.0f} s",
+        f"  all {full.size} modalities fused: accuracy {full.accuracy:.3f}, mean entropy "
+        f"{full.entropy_mean:.3f} nats",
+        f"  claims: (a) {_holds(claims.all_fused_at_least_as_accurate_as_every_single)}, "
+        f"(b) {_holds(claims.all_fused_least_uncertain)}, (c) "
+        f"{claims.combinations_more_accurate_than_every_single} of {claims.combinations} "
+        f"combinations beat every single classifier, (d) "
+        f"{_holds(claims.every_combination_less_uncertain_than_its_members)}",
+        f"  report: {Path(out) / 'report.md'}"])
+
+
+def _holds(value: bool) -> str:
+    return "holds" if value else "does not hold"

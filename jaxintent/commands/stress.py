@@ -1,4 +1,4 @@
-"""``jaxintent stress``: batch-simulate gated robot handovers (see jaxintent.robot.stress)."""
+"""``jaxintent stress``: batch-simulate gated robot handovers (see jaxintent.stress)."""
 
 from __future__ import annotations
 
@@ -25,8 +25,8 @@ def run(args: argparse.Namespace) -> int:
     from jaxintent.robot.backends import use_fast_cpu_xla
 
     use_fast_cpu_xla()  # before JAX starts (see its docstring)
+    from jaxintent import stress
     from jaxintent.config import load_config
-    from jaxintent.robot import stress
 
     overrides = list(args.overrides)
     if args.episodes is not None:
@@ -35,12 +35,8 @@ def run(args: argparse.Namespace) -> int:
         overrides.append(f"stress.backend={args.backend}")
     try:
         config = load_config(args.config, overrides)
-        stress.check_config(config)
-    except ValueError as e:
-        print(f"jaxintent stress: {e}", file=sys.stderr)
-        return 1
-    out = args.out or Path("runs") / f"stress-{config.stress.backend}"
-    try:
+        backend = config.stress.backend if "stress" in config else "mujoco"
+        out = args.out or Path("runs") / f"stress-{backend}"
         results = stress.run(config, out, progress=not args.quiet)
     except ValueError as e:
         print(f"jaxintent stress: {e}", file=sys.stderr)

@@ -4,29 +4,62 @@ The same model classifies the person's reach (from the wrist's last observed poi
 produces the robot's response: a handover joint trajectory conditioned on where the
 person's hand actually is.
 
-Modules: :mod:`~jaxintent.gesture.promp` (Probabilistic Movement Primitives) and
-:mod:`~jaxintent.gesture.interaction` (the mixture); the functions below are the public
-entry points.
+The names below are the public API; the modules behind them are private. ``promp`` is a
+public namespace (Probabilistic Movement Primitives: ``gesture.promp.fit_weights``,
+``gesture.promp.time_normalise``, ...), like ``optax.tree``. The Gaussian algebra lives
+in the core module :mod:`jaxintent.gaussian` and is re-exported here. :data:`MODALITY`
+is the gesture classifier as a :class:`jaxintent.modality.Modality`.
 """
 
-from jaxintent.gesture import interaction, promp
-from jaxintent.gesture._gaussian import condition_gaussian, conditioning_gain, mvn_log_prob
-from jaxintent.gesture.interaction import (
+import warnings
+
+from jaxintent.gaussian import condition_gaussian, conditioning_gain, mvn_log_prob
+from jaxintent.gesture import _promp as promp
+from jaxintent.gesture._em import em, fit_em
+from jaxintent.gesture._interaction import (
+    HUMAN_DOFS,
+    ROBOT_DOFS,
     MoIPParams,
     condition_on_end_point,
     default_config,
     end_point_log_proba,
     fit,
-    fit_em,
+    human_primitive,
+    load,
     predict_episodes,
     predict_log_proba,
+    robot_primitive,
+    save,
 )
-from jaxintent.gesture.plot import plot_primitives
-from jaxintent.gesture.promp import ProMP
+from jaxintent.gesture._promp import ProMP
+from jaxintent.modality import Modality
 
 __all__ = [
-    "MoIPParams", "ProMP", "condition_gaussian", "condition_on_end_point", "conditioning_gain",
-    "default_config",
-    "end_point_log_proba", "fit", "fit_em", "interaction", "mvn_log_prob", "plot_primitives",
-    "predict_episodes", "predict_log_proba", "promp",
+    "HUMAN_DOFS", "MODALITY", "ROBOT_DOFS", "MoIPParams", "ProMP", "condition_gaussian",
+    "condition_on_end_point", "conditioning_gain", "default_config", "em",
+    "end_point_log_proba", "fit", "fit_em", "human_primitive", "load", "mvn_log_prob",
+    "plot_primitives", "predict_episodes", "predict_log_proba", "promp", "robot_primitive",
+    "save",
 ]
+
+
+def _fit_modality(data, scenario, config, *, key, progress=False) -> MoIPParams:
+    """:func:`fit` called as every modality is: the maximum-likelihood fit is closed form,
+    so the key is not needed, and it is quick, so there is no progress to show."""
+    del key, progress
+    return fit(data, scenario, config)
+
+
+MODALITY = Modality(name="gesture", train_field="gesture", episode_field="gesture",
+                    default_config=default_config, fit=_fit_modality,
+                    predict_episodes=predict_episodes, save=save, load=load)
+
+
+def plot_primitives(params, reaches, scenario, path, *, intention=0, num_conditioned=4):
+    """Deprecated: ``jaxintent.plots.save(jaxintent.plots.gesture_primitives(...), path)``."""
+    warnings.warn("jaxintent.gesture.plot_primitives is deprecated and will be removed in 0.3; "
+                  "use jaxintent.plots.gesture_primitives and jaxintent.plots.save",
+                  DeprecationWarning, stacklevel=2)
+    from jaxintent import plots  # figures live in the application layer
+    return plots.save(plots.gesture_primitives(params, reaches, scenario, intention=intention,
+                                               num_conditioned=num_conditioned), path)

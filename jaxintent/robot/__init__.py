@@ -4,8 +4,9 @@ A gate (:mod:`~jaxintent.robot.gate`) decides on the fused distribution whether 
 ask again or abstain; the robot then fetches the object and hands it over along the
 gesture model's interaction primitive conditioned on the person's wrist
 (:mod:`~jaxintent.robot.episode`), simulated in one scene (:mod:`~jaxintent.robot.scene`)
-by MuJoCo C or MJX (:mod:`~jaxintent.robot.backends`). :mod:`~jaxintent.robot.stress`
-runs many such episodes drawn from the kitchen world.
+by MuJoCo C or MJX (:mod:`~jaxintent.robot.backends`). The stress test
+(:mod:`jaxintent.stress`, an application) runs many such episodes drawn from the kitchen
+world; the arm's kinematics live in :mod:`jaxintent.arm`.
 
     scene = robot.build_scene(scenario)
     controller = robot.make_controller(scene, moip, robot.default_config(),
@@ -15,7 +16,7 @@ runs many such episodes drawn from the kitchen world.
     result = robot.outcomes(controller, plans, sim.monitor, true_intentions)
 """
 
-from jaxintent.robot import backends, episode, gate, kinematics, scene, stress
+from jaxintent.robot import backends, episode, gate, scene
 from jaxintent.robot.backends import BACKENDS, MjxBackend, MujocoBackend, Simulation, make_backend
 from jaxintent.robot.episode import (
     OUTCOMES,
@@ -37,7 +38,7 @@ from jaxintent.robot.scene import Scene, build_scene
 __all__ = [
     "BACKENDS", "OUTCOMES", "Controller", "Decision", "HandoverPlan", "MjxBackend", "Monitor",
     "MujocoBackend", "Outcome", "Scene", "Simulation", "backends", "build_scene",
-    "calibrate_thresholds", "default_config", "episode", "gate", "kinematics", "make_backend",
+    "calibrate_thresholds", "default_config", "episode", "gate", "make_backend",
     "make_controller", "num_steps", "outcomes", "plan_handover", "plan_handovers",
-    "reference", "scene", "stress",
+    "reference", "scene",
 ]

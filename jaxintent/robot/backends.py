@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import functools
 import os
-import time
 from typing import NamedTuple
 
 import jax
@@ -48,6 +47,7 @@ from jaxintent.robot.episode import (
     reference,
 )
 from jaxintent.robot.scene import Scene
+from jaxintent.timing import Timings
 
 BACKENDS = ("mujoco", "mjx")
 # XLA's CPU fusion emitters in jaxlib 0.10 run vmapped MJX about 1000x slower than with
@@ -157,7 +157,7 @@ class MujocoBackend:
         start = np.zeros((c, self._nstate))
         start[:, self._qpos] = np.asarray(controller.home, np.float64)[None, :]
         mocap = np.tile(m.body_pos[m.body_mocapid >= 0][None], (c, 1, 1))  # [c, nmocap, 3]
-        t0, physics = time.perf_counter(), 0.0
+        timings = Timings()
         for lo in range(0, batch, c):
             n = min(c, batch - lo)
             # A fixed chunk shape keeps the jitted parts at one compilation.
@@ -169,10 +169,9 @@ class MujocoBackend:
             control = np.concatenate(
                 [ctrl, np.broadcast_to(hands.reshape(c, 1, -1), (c, num_steps, hands[0].size))],
                 axis=2)
-            t_physics = time.perf_counter()
-            state, sensors = self._rollout.rollout(
-                m, self._data, start, control, control_spec=self._spec, nstep=num_steps)
-            physics += time.perf_counter() - t_physics
+            with timings.timed("physics"):
+                state, sensors = self._rollout.rollout(
+                    m, self._data, start, control, control_spec=self._spec, nstep=num_steps)
             f32 = functools.partial(np.asarray, dtype=np.float32)
             monitor = monitor_states(
                 controller, chunk, f32(state[..., self._qpos]), f32(state[..., self._qvel]),
@@ -185,7 +184,7 @@ class MujocoBackend:
                 ee_out.append(sensors[:n, k - 1::k, self.scene.end_effector])
             if progress is not None:
                 progress.update(n)
-        wall = time.perf_counter() - t0
+        wall, physics = timings.total(), timings.seconds.get("physics", 0.0)
         monitor = jax.tree.map(lambda *x: np.concatenate(x), *monitors)
         return Simulation(monitor=monitor,
                           qpos=np.concatenate(qpos_out) if record_every else None,
@@ -246,9 +245,10 @@ class MjxBackend:
         replicated = jax.device_put(controller, NamedSharding(self.mesh, P()))
         args = (self._model, self._data, replicated, padded)
         compiled = self._function(args, num_steps, record_every)
-        t0 = time.perf_counter()
-        monitor, recorded = jax.block_until_ready(compiled(*args))
-        wall = time.perf_counter() - t0
+        timings = Timings()
+        with timings.timed("simulate"):
+            monitor, recorded = jax.block_until_ready(compiled(*args))
+        wall = timings.seconds["simulate"]
         monitor = jax.tree.map(lambda x: np.asarray(x)[:batch], monitor)
         if progress is not None:
             progress.update(batch)

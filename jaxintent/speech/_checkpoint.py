@@ -9,7 +9,7 @@ import jax.numpy as jnp
 from flax import serialization
 
 from jaxintent.speech._models import MODELS
-from jaxintent.speech._train import SpeechModel, TrainingRecord
+from jaxintent.speech._types import SpeechModel, TrainingRecord
 
 FORMAT = "jaxintent.speech.SpeechModel/1"
 

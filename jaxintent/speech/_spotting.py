@@ -12,9 +12,10 @@ from ml_collections import config_dict
 
 from jaxintent import metrics
 from jaxintent.data.types import SAMPLE_RATE, Episodes
+from jaxintent.modality import UNAVAILABLE
 from jaxintent.scenario import Scenario
 from jaxintent.speech._mfcc import mfcc
-from jaxintent.speech._train import CLIP, SPECIAL_LABELS, SpeechModel, _samples
+from jaxintent.speech._types import CLIP, SPECIAL_LABELS, SpeechModel, samples
 
 
 def predict_log_proba(model: SpeechModel, waveform: np.ndarray, *,
@@ -63,21 +64,22 @@ def predict_episodes(model: SpeechModel, episodes: Episodes, scenario: Scenario,
       config: the speech section (uses ``window_hop_ms``).
 
     Returns:
-      ``(log_probs [E, K], available [E] bool)``. A sentence that is empty or holds
-      non-finite samples is unavailable; its row is the uniform distribution, which
-      fusion must ignore through ``available``.
+      ``(log_probs [E, K], available [E] bool)``. A sentence that is empty, not mono or
+      holds non-finite samples is unavailable: ``available`` is False and its row holds
+      ``UNAVAILABLE`` (0.0) in every entry, which is no distribution; fusion ignores it
+      through ``available`` (``jaxintent.modality``).
     """
     if tuple(model.intentions) != scenario.intention_names:
         raise ValueError(f"speech model was trained for intentions {list(model.intentions)}, "
                          f"but the scenario has {list(scenario.intention_names)}")
-    hop = _samples(config.window_hop_ms)
+    hop = samples(config.window_hop_ms)
     k = len(model.intentions)
     rows, available = [], []
     for waveform in episodes.speech.audio:
         x = np.asarray(waveform)
         usable = x.ndim == 1 and x.size > 0 and bool(np.all(np.isfinite(x)))
         rows.append(predict_log_proba(model, x, window_hop=hop) if usable
-                    else jnp.full((k,), -np.log(k)))
+                    else jnp.full((k,), UNAVAILABLE, jnp.float32))
         available.append(usable)
     return jnp.stack(rows) if rows else jnp.zeros((0, k)), jnp.asarray(available, bool)
 

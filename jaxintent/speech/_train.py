@@ -13,18 +13,23 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
-from flax import struct
+from flax.training import train_state
 from ml_collections import config_dict
 from tqdm.auto import tqdm
 
 from jaxintent.data.types import SAMPLE_RATE, KeywordClips
 from jaxintent.scenario import Scenario
+from jaxintent.speech._augment import Augmentation, augment
 from jaxintent.speech._mfcc import N_MFCC, mfcc, num_frames
 from jaxintent.speech._models import make_model
-
-SILENCE, UNKNOWN = "_silence_", "_unknown_"
-SPECIAL_LABELS = (SILENCE, UNKNOWN)  # the first outputs; one per keyword follows
-CLIP = SAMPLE_RATE  # one-second clips
+from jaxintent.speech._types import (
+    CLIP,
+    SPECIAL_LABELS,
+    UNKNOWN,
+    SpeechModel,
+    TrainingRecord,
+    samples,
+)
 
 
 def default_config() -> config_dict.ConfigDict:
@@ -57,61 +62,6 @@ def default_config() -> config_dict.ConfigDict:
     return c
 
 
-class TrainingRecord(NamedTuple):
-    """What ``fit`` measured (kept in the checkpoint)."""
-
-    train_loss: tuple[float, ...]     # [epochs] mean training loss
-    dev_accuracy: tuple[float, ...]   # [epochs] accuracy on dev speakers (all labels)
-    best_epoch: int                   # epoch whose parameters were kept (0-based)
-    test_accuracy: float              # accuracy on test speakers, best parameters
-    speakers: tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]  # train/dev/test
-
-
-@struct.dataclass
-class SpeechModel:
-    """A trained keyword spotter: everything ``predict_log_proba`` needs.
-
-    Attributes:
-      variables: flax variables (``params``, and ``batch_stats`` for res8).
-      name: model name, a key of ``MODELS``.
-      labels: [L] output labels: ``_silence_``, ``_unknown_``, then one keyword per
-        intention, in intention order.
-      intentions: [K] intention names the keyword outputs stand for.
-      window_hop: samples between sentence-spotting windows.
-      record: what training measured.
-    """
-
-    variables: Any
-    name: str = struct.field(pytree_node=False)
-    labels: tuple[str, ...] = struct.field(pytree_node=False)
-    intentions: tuple[str, ...] = struct.field(pytree_node=False)
-    window_hop: int = struct.field(pytree_node=False)
-    record: TrainingRecord = struct.field(pytree_node=False)
-
-    @property
-    def module(self) -> nn.Module:
-        return make_model(self.name, len(self.labels))
-
-    def summary(self) -> dict[str, Any]:
-        """What training measured, JSON-ready (the main job's ``results.json`` keeps it)."""
-        r = self.record
-        return {"model": self.name, "epochs": len(r.dev_accuracy), "best_epoch": r.best_epoch,
-                "dev_accuracy": r.dev_accuracy[r.best_epoch],
-                "keyword_test_accuracy": r.test_accuracy,
-                "speakers": dict(zip(("train", "dev", "test"), map(len, r.speakers),
-                                     strict=True))}
-
-
-class Augmentation(NamedTuple):
-    """Training-time augmentation (static: part of the compiled step)."""
-
-    max_shift: int        # samples
-    noise_prob: float
-    noise_max_gain: float
-    context_prob: float
-    context_shift: tuple[int, int]  # samples
-
-
 class Optimizer(NamedTuple):
     """The optimiser's hyper-parameters (hashable, so that equal ones share a compile)."""
 
@@ -133,10 +83,24 @@ def _optimizer(spec: Optimizer) -> optax.GradientTransformation:
     return optax.chain(optax.add_decayed_weights(spec.weight_decay), step)
 
 
-class _TrainState(NamedTuple):
-    params: Any
+class TrainState(train_state.TrainState):
+    """flax's train state with the batch-norm statistics, as in flax's ImageNet example.
+
+    ``apply_fn`` (the module's ``apply``) and ``tx`` are static fields: equal ones share
+    one compilation of the training step.
+    """
+
     batch_stats: Any      # {} for models without batch norm
-    opt_state: Any
+
+
+@functools.cache
+def _apply_fn(model: nn.Module):
+    """``model.apply``, the same object for equal modules.
+
+    Bound methods compare their ``__self__`` by identity, and the state's ``apply_fn`` is
+    static: without this, every ``fit`` (a new module) would compile the step anew.
+    """
+    return model.apply
 
 
 def _variables(params, batch_stats) -> dict:
@@ -175,7 +139,7 @@ def split_by_speaker(speakers: Sequence[str], fractions: Sequence[float] = (0.8,
 
 
 def fit(clips: KeywordClips, scenario: Scenario, config: config_dict.ConfigDict, *,
-        key: jax.Array, progress: bool = True) -> SpeechModel:
+        key: jax.Array, progress: bool = False) -> SpeechModel:
     """Trains a keyword spotter on isolated words, keeping the best dev checkpoint.
 
     Labels are silence, unknown (any word that is no keyword) and one per keyword.
@@ -205,53 +169,25 @@ def fit(clips: KeywordClips, scenario: Scenario, config: config_dict.ConfigDict,
     model = make_model(config.model, len(labels))
     k_init, k_dev, k_test, k_train = jax.random.split(key, 4)
     unknown = SPECIAL_LABELS.index(UNKNOWN)
-    pools = [(np.flatnonzero((split == s) & (label > unknown)),
-              np.flatnonzero((split == s) & (label == unknown)), label) for s in range(3)]
-
-    def eval_set(k, s):
-        index, silent, y = _compose(k, *pools[s], config)
-        return _features(_clean_examples(audio, noise, index, silent, k, config),
-                         config.eval_batch_size), y
-
-    dev, test = eval_set(k_dev, 1), eval_set(k_test, 2)
-    audio, noise = jnp.asarray(audio), jnp.asarray(noise)
-    variables = jax.jit(model.init)(k_init, jnp.zeros((1, num_frames(CLIP), N_MFCC)))
+    pools = [_Pool(np.flatnonzero((split == s) & (label > unknown)),
+                   np.flatnonzero((split == s) & (label == unknown)), label) for s in range(3)]
+    dev = _eval_set(k_dev, audio, noise, pools[1], config)
+    test = _eval_set(k_test, audio, noise, pools[2], config)
     steps_per_epoch = len(_compose(k_train, *pools[0], config)[0]) // config.batch_size
     if steps_per_epoch == 0:
         raise ValueError(f"speech: fewer training examples than one batch "
                          f"({config.batch_size}); lower speech.batch_size")
-    total = steps_per_epoch * config.epochs
-    tx = _optimizer(Optimizer(config.optimizer, float(config.learning_rate),
-                              tuple(int(f * total) for f in config.lr_decay_at),
-                              float(config.momentum), float(config.weight_decay)))
-    state = _TrainState(variables["params"], variables.get("batch_stats", {}),
-                        tx.init(variables["params"]))
-    # Neighbouring words for the context augmentation: unknown words of training speakers
-    # (none: no context, since a keyword neighbour would contradict the label).
-    context = pools[0][1]
-    augmentation = Augmentation(
-        _samples(config.time_shift_ms), float(config.noise_prob), float(config.noise_max_gain),
-        float(config.context_prob) if len(context) else 0.0,
-        tuple(_samples(ms) for ms in config.context_shift_ms))
-    context = jnp.asarray(context if len(context) else np.zeros(1, np.int64))
+    state = _init_state(model, k_init, steps_per_epoch * config.epochs, config)
+    data, augmentation = _training_data(audio, noise, pools[0].unknown, config)
 
     losses, dev_acc, best, best_acc, best_epoch = [], [], None, -1.0, 0
-    bar = tqdm(total=total, desc=f"speech {config.model}", disable=not progress,
-               file=sys.stderr, leave=False)
+    bar = tqdm(total=steps_per_epoch * config.epochs, desc=f"speech {config.model}",
+               disable=not progress, file=sys.stderr, leave=False)
     for epoch in range(config.epochs):
-        k_compose, k_order, k_steps = jax.random.split(jax.random.fold_in(k_train, epoch), 3)
-        index, silent, y = _compose(k_compose, *pools[0], config)
-        order = np.asarray(jax.random.permutation(k_order, len(index)))
-        epoch_losses = []
-        for step in range(steps_per_epoch):
-            b = order[step * config.batch_size:(step + 1) * config.batch_size]
-            state, loss = _train_step(state, audio, noise, context, index[b], silent[b], y[b],
-                                      jax.random.fold_in(k_steps, step), model=model, tx=tx,
-                                      augmentation=augmentation)
-            epoch_losses.append(loss)
-            bar.update()
+        state, loss = _epoch(state, data, pools[0], jax.random.fold_in(k_train, epoch),
+                             steps_per_epoch, augmentation, config, bar)
         current = _variables(state.params, state.batch_stats)
-        losses.append(float(jnp.mean(jnp.stack(epoch_losses))))
+        losses.append(loss)
         dev_acc.append(_accuracy(model, current, *dev, config.eval_batch_size))
         if dev_acc[-1] > best_acc:
             best, best_acc, best_epoch = jax.device_get(current), dev_acc[-1], epoch
@@ -262,12 +198,73 @@ def fit(clips: KeywordClips, scenario: Scenario, config: config_dict.ConfigDict,
                             _accuracy(model, best, *test, config.eval_batch_size), speakers)
     return SpeechModel(variables=best, name=config.model, labels=labels,
                        intentions=scenario.intention_names,
-                       window_hop=_samples(config.window_hop_ms),
-                       record=record)
+                       window_hop=samples(config.window_hop_ms), record=record)
 
 
-def _samples(ms: float) -> int:
-    return int(round(ms * SAMPLE_RATE / 1000))
+class _Pool(NamedTuple):
+    """One split's examples, by kind (indices into the clips)."""
+
+    keywords: np.ndarray  # [n_k] clips of a keyword
+    unknown: np.ndarray   # [n_u] clips of another word
+    label: np.ndarray     # [N] every clip's label
+
+
+def _eval_set(key, audio, noise, pool: _Pool, config) -> tuple[np.ndarray, np.ndarray]:
+    """A dev or test set, drawn once: MFCC features [n, frames, 40] and labels [n]."""
+    index, silent, y = _compose(key, *pool, config)
+    return _features(_clean_examples(audio, noise, index, silent, key, config),
+                     config.eval_batch_size), y
+
+
+def _init_state(model: nn.Module, key, total_steps: int, config) -> TrainState:
+    """The initial variables and the optimiser, whose decays fall within ``total_steps``."""
+    variables = jax.jit(model.init)(key, jnp.zeros((1, num_frames(CLIP), N_MFCC)))
+    tx = _optimizer(Optimizer(config.optimizer, float(config.learning_rate),
+                              tuple(int(f * total_steps) for f in config.lr_decay_at),
+                              float(config.momentum), float(config.weight_decay)))
+    return _new_state(model, variables, tx)
+
+
+def _new_state(model: nn.Module, variables, tx: optax.GradientTransformation) -> TrainState:
+    """A train state at step 0 for the flax ``variables`` of ``model``."""
+    state = TrainState.create(apply_fn=_apply_fn(model), params=variables["params"], tx=tx,
+                              batch_stats=variables.get("batch_stats", {}))
+    # An array step from the start: the Python 0 that ``create`` puts there would give the
+    # jitted step a second call signature (one compile still, but two cache entries).
+    return state.replace(step=jnp.zeros((), jnp.int32))
+
+
+def _training_data(audio, noise, unknown: np.ndarray, config):
+    """The clips on the device, as the step takes them, and the augmentation settings.
+
+    Neighbouring words for the context augmentation are the unknown words of training
+    speakers (none: no context, since a keyword neighbour would contradict the label).
+
+    Returns:
+      ``((audio [N, T], noise [B, L], context [C]), Augmentation)``.
+    """
+    augmentation = Augmentation(
+        samples(config.time_shift_ms), float(config.noise_prob), float(config.noise_max_gain),
+        float(config.context_prob) if len(unknown) else 0.0,
+        tuple(samples(ms) for ms in config.context_shift_ms))
+    context = jnp.asarray(unknown if len(unknown) else np.zeros(1, np.int64))
+    return (jnp.asarray(audio), jnp.asarray(noise), context), augmentation
+
+
+def _epoch(state: TrainState, data, pool: _Pool, key, steps: int,
+           augmentation: Augmentation, config, bar) -> tuple[TrainState, float]:
+    """One epoch on freshly composed training examples; returns the state and mean loss."""
+    k_compose, k_order, k_steps = jax.random.split(key, 3)
+    index, silent, y = _compose(k_compose, *pool, config)
+    order = np.asarray(jax.random.permutation(k_order, len(index)))
+    losses = []
+    for step in range(steps):
+        b = order[step * config.batch_size:(step + 1) * config.batch_size]
+        state, loss = _train_step(state, *data, index[b], silent[b], y[b],
+                                  jax.random.fold_in(k_steps, step), augmentation=augmentation)
+        losses.append(loss)
+        bar.update()
+    return state, float(jnp.mean(jnp.stack(losses)))
 
 
 def _check_clips(clips: KeywordClips, scenario: Scenario, config):
@@ -332,66 +329,39 @@ def _clean_examples(audio, noise, index, silent, key, config) -> np.ndarray:
     return waves.astype(np.float32)
 
 
-def _augment(clip, silent, left, right, noise, key, augmentation: Augmentation):
-    """Augments one training clip [T] (float in [-1, 1]); ``left``/``right``: other clips.
+@functools.partial(jax.jit, static_argnames=("augmentation",), donate_argnames=("state",))
+def _train_step(state: TrainState, audio, noise, context, index, silent, label, key, *,
+                augmentation: Augmentation) -> tuple[TrainState, jax.Array]:
+    """One optimiser step on a batch: augment, MFCC, cross-entropy, update.
 
-    With probability ``context_prob`` each, a neighbouring word (another clip, shifted
-    by ``context_shift`` samples) is added either side, as words surround a keyword in a
-    sentence; then Honk's recipe: a zero-filled time shift and background noise.
+    Args:
+      state: the train state (donated: do not use it after the call).
+      audio: [N, T] int16 clips; noise: [B, L] int16 recordings.
+      context: [C] indices of clips that may be a keyword's neighbours.
+      index, silent, label: [b] the batch's clip indices, silence flags and labels.
+      key: PRNG key for the augmentation and dropout.
+      augmentation: the settings (static).
+
+    Returns:
+      ``(state, loss)``: the updated state and the batch's mean cross-entropy.
     """
-    k_left, k_right, k_lshift, k_rshift, k_shift, k_noise = jax.random.split(key, 6)
-    low, high = augmentation.context_shift
-    for k_use, k_at, other, sign in ((k_left, k_lshift, left, -1), (k_right, k_rshift, right, 1)):
-        at = sign * jax.random.randint(k_at, (), low, high + 1)
-        clip = clip + (jax.random.uniform(k_use) < augmentation.context_prob) * _shift(other, at)
-    clip = jnp.where(silent, 0.0, clip)
-    clip = _shift(clip, jax.random.randint(k_shift, (), -augmentation.max_shift,
-                                           augmentation.max_shift + 1))
-    k_which, k_start, k_gain, k_use = jax.random.split(k_noise, 4)
-    segment = _noise_segment(noise, k_which, k_start, clip.shape[0])
-    gain = jax.random.uniform(k_gain) * augmentation.noise_max_gain
-    mix = silent | (jax.random.uniform(k_use) < augmentation.noise_prob)
-    return jnp.clip(clip + jnp.where(mix, gain, 0.0) * segment, -1.0, 1.0)
-
-
-def _shift(x, shift):
-    """``x`` delayed by ``shift`` samples (advanced if negative), zero-filled."""
-    source = jnp.arange(x.shape[0]) - shift
-    inside = (source >= 0) & (source < x.shape[0])
-    return jnp.where(inside, x[jnp.clip(source, 0, x.shape[0] - 1)], 0.0)
-
-
-def _noise_segment(noise, k_which, k_start, length):
-    which = jax.random.randint(k_which, (), 0, noise.shape[0])
-    start = jax.random.randint(k_start, (), 0, noise.shape[1] - length + 1)
-    return jax.lax.dynamic_slice(noise, (which, start), (1, length))[0] / 32768.0
-
-
-@functools.partial(jax.jit, static_argnames=("model", "tx", "augmentation"),
-                   donate_argnames=("state",))
-def _train_step(state: _TrainState, audio, noise, context, index, silent, label, key, *,
-                model: nn.Module, tx: optax.GradientTransformation,
-                augmentation: Augmentation):
-    """One optimiser step on a batch: augment, MFCC, cross-entropy, update."""
     k_augment, k_context, k_dropout = jax.random.split(key, 3)
     neighbours = jax.random.choice(k_context, context, (2, index.shape[0]))
     keys = jax.random.split(k_augment, index.shape[0])
-    clips = jax.vmap(_augment, in_axes=(0, 0, 0, 0, None, 0, None))(
+    clips = jax.vmap(augment, in_axes=(0, 0, 0, 0, None, 0, None))(
         audio[index] / 32768.0, silent, audio[neighbours[0]] / 32768.0,
         audio[neighbours[1]] / 32768.0, noise, keys, augmentation)
     features = jax.vmap(mfcc)(clips)
 
     def loss_fn(params):
-        logits, updates = model.apply(
+        logits, updates = state.apply_fn(
             _variables(params, state.batch_stats), features, train=True,
             rngs={"dropout": k_dropout}, mutable=["batch_stats"])
         loss = optax.softmax_cross_entropy_with_integer_labels(logits, label).mean()
         return loss, updates.get("batch_stats", {})
 
     (loss, batch_stats), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.params)
-    updates, opt_state = tx.update(grads, state.opt_state, state.params)
-    return _TrainState(optax.apply_updates(state.params, updates), batch_stats,
-                       opt_state), loss
+    return state.apply_gradients(grads=grads, batch_stats=batch_stats), loss
 
 
 @functools.partial(jax.jit, static_argnames="model")

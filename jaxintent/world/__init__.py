@@ -8,8 +8,6 @@ seed gives the same bytes and changing one part's size leaves the others untouch
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 from ml_collections import config_dict
 from tqdm.auto import tqdm
@@ -60,13 +58,11 @@ def generate(config: config_dict.ConfigDict, *, seed: int | None = None,
             scenario, world, _labels(k, world.calibration_episodes_per_intention),
             streams["calibration"])),
     ]
-    parts, timing = {}, {}
+    parts = {}
     with tqdm(steps, desc="world", unit="part", disable=not progress) as bar:
         for (name, make), field in zip(bar, PARTS, strict=True):
             bar.set_postfix_str(name)
-            t0 = time.perf_counter()
             parts[field] = make()
-            timing[field] = round(time.perf_counter() - t0, 3)
     return Dataset(
         scenario=scenario, keywords=parts["keywords"], gesture=parts["gesture"],
         gaze=parts["gaze"], objects=parts["objects"], episodes=parts["episodes"],

@@ -50,9 +50,9 @@ import jax.numpy as jnp
 import numpy as np
 from ml_collections import config_dict
 
-from jaxintent.data.types import TRACKER_RATE, Reaches
 from jaxintent.arm import kinematics
 from jaxintent.arm.kinematics import MINIMUM_JERK_PEAK_SPEED, minimum_jerk
+from jaxintent.data.types import TRACKER_RATE, Reaches
 from jaxintent.scenario import Scenario
 
 

@@ -26,23 +26,19 @@ keyword clip, so the multimodal test set measures generalisation to new speakers
 
 from __future__ import annotations
 
-import _ctypes
-import ctypes
-import os
 import re
 from typing import NamedTuple
 
-import espeakng_loader
 import numpy as np
 from ml_collections import config_dict
 from scipy import signal
 
 from jaxintent.data.types import SAMPLE_RATE, KeywordClips, Sentences
 from jaxintent.scenario import Scenario
+from jaxintent.world._espeak import _ESPEAK_RATE, speak
 
 CLIP_SAMPLES = SAMPLE_RATE  # one second
 NOISE_KINDS = ("white", "pink", "hum", "babble")
-_ESPEAK_RATE = 22_050
 _FULL_SCALE = 32_768.0
 
 
@@ -338,83 +334,3 @@ def _noise(kind: str, n: int, config, rng) -> np.ndarray:
             out += np.concatenate(stream)[:n]
         return out
     raise ValueError(f"unknown noise kind {kind!r}; choose from {list(NOISE_KINDS)}")
-
-
-# --- eSpeak NG -------------------------------------------------------------------------
-
-_AUDIO_OUTPUT_SYNCHRONOUS = 2
-_INITIALIZE_DONT_EXIT = 0x8000
-_POS_CHARACTER = 1
-_RATE, _VOLUME, _PITCH, _RANGE = 1, 2, 3, 4
-_SYNTH_CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.POINTER(ctypes.c_short), ctypes.c_int,
-                                   ctypes.c_void_p)
-
-
-def speak(text: str, voice: str, *, pitch: float = 50, pitch_range: float = 50,
-          rate: float = 175, seed: int = 0) -> np.ndarray:
-    """Speaks ``text`` with eSpeak NG; a pure function of its arguments.
-
-    Args:
-      text: what to say (plain text).
-      voice: eSpeak voice name, accent plus optional variant (``"en-us+f3"``).
-      pitch: base pitch, 0-100 (50 is the voice's own).
-      pitch_range: pitch range (intonation), 0-100.
-      rate: speaking rate in words per minute (80-450).
-      seed: eSpeak's random seed (breath and Klatt noise sources).
-
-    Returns:
-      [T] int16 samples at 22,050 Hz.
-    """
-    lib = ctypes.CDLL(espeakng_loader.get_library_path(), mode=ctypes.RTLD_LOCAL)
-    chunks: list[np.ndarray] = []
-
-    @_SYNTH_CALLBACK
-    def collect(wav, n, _events):
-        if n > 0:
-            chunks.append(np.ctypeslib.as_array(wav, (n,)).copy())
-        return 0
-
-    try:
-        lib.espeak_Initialize.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_char_p,
-                                          ctypes.c_int]
-        lib.espeak_Synth.argtypes = [ctypes.c_char_p, ctypes.c_size_t, ctypes.c_uint,
-                                     ctypes.c_int, ctypes.c_uint, ctypes.c_uint,
-                                     ctypes.c_void_p, ctypes.c_void_p]
-        lib.espeak_ng_SetRandSeed.argtypes = [ctypes.c_long]
-        data = espeakng_loader.get_data_path().encode()
-        if lib.espeak_Initialize(_AUDIO_OUTPUT_SYNCHRONOUS, 0, data,
-                                 _INITIALIZE_DONT_EXIT) != _ESPEAK_RATE:
-            raise RuntimeError(f"eSpeak NG failed to initialise from {data.decode()}")
-        lib.espeak_SetSynthCallback(collect)
-        if lib.espeak_SetVoiceByName(voice.encode()) != 0:
-            raise ValueError(f"eSpeak NG has no voice {voice!r} (accent such as 'en-us', "
-                             "optionally '+variant' such as 'en-us+f3')")
-        for parameter, value in ((_RATE, rate), (_PITCH, pitch), (_RANGE, pitch_range),
-                                 (_VOLUME, 100)):
-            lib.espeak_SetParameter(parameter, int(round(value)), 0)
-        lib.espeak_ng_SetRandSeed(seed)
-        encoded = text.encode() + b"\0"
-        if lib.espeak_Synth(encoded, len(encoded), 0, _POS_CHARACTER, 0, 0, None, None):
-            raise RuntimeError(f"eSpeak NG failed to speak {text!r}")
-        lib.espeak_Terminate()
-    finally:
-        _unload(lib)
-    return np.concatenate(chunks) if chunks else np.zeros(0, np.int16)
-
-
-def _unload(lib: ctypes.CDLL) -> None:
-    """Unloads the library so that the next utterance starts from fresh static state."""
-    handle = lib._handle
-    del lib
-    (_ctypes.dlclose if hasattr(_ctypes, "dlclose") else _ctypes.FreeLibrary)(handle)
-    if os.name == "posix":
-        try:
-            still = ctypes.CDLL(espeakng_loader.get_library_path(),
-                                mode=os.RTLD_NOLOAD | ctypes.RTLD_LOCAL)
-        except OSError:
-            return
-        _ctypes.dlclose(still._handle)
-        raise RuntimeError(
-            "libespeak-ng stays loaded after dlclose (another module holds it open), so "
-            "utterances would depend on what was spoken before; speak() needs sole use "
-            "of the library")

@@ -10,10 +10,11 @@ import scipy.stats
 from scipy.special import logsumexp
 
 from jaxintent import cli, gesture
+from jaxintent.arm import kinematics
 from jaxintent.config import load_config
 from jaxintent.data.types import Episodes, Reaches
-from jaxintent.gesture import interaction, promp
-from jaxintent.arm import kinematics
+from jaxintent.gesture import promp
+from jaxintent.modality import UNAVAILABLE
 from jaxintent.scenario import Scenario
 from jaxintent.world import reaching
 from tests.helpers import assert_close
@@ -70,10 +71,10 @@ def test_classification_far_above_chance(setup):
 def test_predictions_compile_once_for_any_trajectory_length(setup):
     _, _, _, test, params = setup
     gesture.predict_log_proba(params, test.human[0])
-    before = interaction.end_point_log_proba._cache_size()
+    before = gesture.end_point_log_proba._cache_size()
     for x in test.human[1:6]:  # lengths differ; only the last point is traced
         gesture.predict_log_proba(params, x)
-    assert interaction.end_point_log_proba._cache_size() == before
+    assert gesture.end_point_log_proba._cache_size() == before
 
 
 def test_conditioning_matches_dense_float64_posterior(setup):
@@ -124,7 +125,7 @@ def test_conditioning_pulls_the_end_effector_to_the_handover_point(setup):
 
     conditioned = np.asarray(jax.vmap(tool)(means[:, -1]))
     prior_end = jnp.stack([  # the unconditioned mean's last joint configuration
-        promp.trajectory_distribution(interaction.robot_primitive(params, k),
+        promp.trajectory_distribution(gesture.robot_primitive(params, k),
                                       params.phase[-1:])[0][0]
         for k in range(scenario.num_intentions)])
     unconditioned = np.asarray(jax.vmap(tool)(prior_end[test.labels]))
@@ -146,12 +147,42 @@ def test_predict_episodes_marks_unusable_gestures_unavailable(setup):
                                         labels=test.labels[:4]))
     log_probs, available = gesture.predict_episodes(params, episodes, scenario, config.gesture)
     np.testing.assert_array_equal(available, [True, False, False, True])
+    # The project's one rule (jaxintent.modality): an unavailable row is all UNAVAILABLE.
+    np.testing.assert_array_equal(log_probs[1:3], np.full((2, scenario.num_intentions),
+                                                          UNAVAILABLE, np.float32))
+    assert log_probs.dtype == jnp.float32 and available.dtype == bool
     for i in (0, 3):
         assert_close(log_probs[i], gesture.predict_log_proba(params, human[i]), atol=1e-6)
     bad = dataclasses.replace(episodes, gesture=dataclasses.replace(
         episodes.gesture, human=(np.zeros((30, 2)),) + tuple(human[1:])))
     with pytest.raises(ValueError, match=r"episodes.gesture.human\[0\]: expected an array"):
         gesture.predict_episodes(params, bad, scenario, config.gesture)
+
+
+def test_modality_fits_alike_and_checkpoints_round_trip(setup, tmp_path):
+    scenario, config, demos, _, params = setup
+    fitted = gesture.MODALITY.fit(demos, scenario, config.gesture, key=jax.random.key(0))
+    for got, want in zip(fitted, params, strict=True):  # closed form: the key changes nothing
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
+    path = gesture.MODALITY.save(params, tmp_path / "gesture.npz")
+    loaded = gesture.MODALITY.load(path)
+    assert isinstance(loaded, gesture.MoIPParams)
+    for got, want in zip(loaded, params, strict=True):
+        assert np.asarray(got).dtype == np.asarray(want).dtype
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
+
+
+def test_modality_load_rejects_other_files(tmp_path):
+    text = tmp_path / "notes.npz"
+    text.write_text("not a checkpoint")
+    with pytest.raises(ValueError, match="notes.npz"):
+        gesture.MODALITY.load(text)
+    other = tmp_path / "other.npz"
+    np.savez(other, format=np.asarray("jaxintent.gaze.SVMParams/1"), mean=np.zeros(3))
+    with pytest.raises(ValueError, match=r"other\.npz: not a 'jaxintent.gesture.MoIPParams/1'"):
+        gesture.MODALITY.load(other)
+    with pytest.raises(ValueError, match="missing.npz"):
+        gesture.MODALITY.load(tmp_path / "missing.npz")
 
 
 def test_priors_uniform_or_class_frequencies(setup):
@@ -208,6 +239,13 @@ def test_plot_and_cli(tmp_path, capsys):
     assert "no field 'bases'" in capsys.readouterr().err
 
 
+def test_plot_primitives_is_a_deprecated_alias(setup, tmp_path):
+    scenario, _, demos, _, params = setup
+    with pytest.warns(DeprecationWarning, match="jaxintent.plots.gesture_primitives"):
+        path = gesture.plot_primitives(params, demos, scenario, tmp_path / "fig.png")
+    assert path.stat().st_size > 10_000
+
+
 # --- EM on unlabelled demonstrations ----------------------------------------------------
 
 
@@ -220,8 +258,8 @@ def test_em_recovers_a_well_separated_mixture():
     # Start from a poor hard assignment: every point to a random component.
     start = jax.nn.one_hot(rng.integers(3, size=len(x)), 3)
     start = 0.5 * start + 0.5 * jax.nn.one_hot(labels, 3)  # but not hopeless
-    log_prior, mean, cov, _, history = interaction.em(jnp.asarray(x, jnp.float32), start,
-                                                      1e-6, iterations=30)
+    log_prior, mean, cov, _, history = gesture.em(jnp.asarray(x, jnp.float32), start, 1e-6,
+                                                  iterations=30)
     order = np.argsort(np.asarray(mean)[:, 0] + 10 * np.asarray(mean)[:, 1])
     assert_close(np.asarray(mean)[order], means, atol=0.2)
     assert_close(np.exp(np.asarray(log_prior))[order], sizes / sizes.sum(), atol=0.02)

@@ -5,8 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxintent.gesture import condition_on_end_point
 from jaxintent.arm import kinematics
+from jaxintent.gesture import condition_on_end_point
 from jaxintent.robot import episode
 from jaxintent.robot.episode import (
     INVALID,

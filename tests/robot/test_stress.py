@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from ml_collections import config_dict
 
-from jaxintent import cli, reliability
+from jaxintent import cli, reliability, stress
 from jaxintent.gesture import predict_log_proba
-from jaxintent.robot import episode, gate, stress
-from jaxintent.robot.stress import ObservationPool, checked_observations, draw_episodes
-from jaxintent.scenario import MODALITIES
+from jaxintent.pipeline.registry import MODALITIES
+from jaxintent.robot import episode, gate
+from jaxintent.stress import ObservationPool, checked_observations, draw_episodes
 from jaxintent.world import reaching
 
 PER_INTENTION, LEVELS = 3, 2
@@ -109,12 +109,13 @@ def test_the_evaluation_end_to_end(world, pool, tmp_path):
                      corrupt_fraction=0.05, video_episodes=1)
     results = stress.evaluate(config, pool, world.moip, world.scenario, tmp_path,
                               progress=False)
-    assert json.loads((tmp_path / "stress.json").read_text()) == json.loads(
-        json.dumps(results, default=stress._json))
+    written = json.loads((tmp_path / "stress.json").read_text())
+    assert written == json.loads(json.dumps(results.to_json()))
+    assert set(written["at_coverage_0.9"]) == set(config.stress.measures)
     assert (tmp_path / "risk_coverage.png").stat().st_size > 0
-    video = results["video"]
+    video = results.video
     assert video["written"] == (tmp_path / "handovers.gif").exists(), video
-    rows = results["settings"]
+    rows = [r._asdict() for r in results.settings]
     assert [r["kind"] for r in rows[:2]] == ["ungated", "configured"]
     assert [r["measure"] for r in rows[2:]] == [
         m for m in config.stress.measures for _ in config.stress.coverages]
@@ -127,13 +128,13 @@ def test_the_evaluation_end_to_end(world, pool, tmp_path):
     ungated = rows[0]
     assert ungated["coverage"] == 1.0 and ungated["asks_per_episode"] == 0.0
     assert ungated["outcomes"]["success"] > 30
-    bad = results["bad_input"]
+    bad = results.bad_input
     assert bad["nan_states"] == 0 and bad["invalid_handovers"] == 0
     assert bad["nan_classifier_outputs_masked"] > 0
     assert bad["unreachable_handovers"] > 0 and bad["episodes_moved_out_of_reach"] > 0
-    sim = results["simulation"]
+    sim = results.simulation
     assert sim["env_steps"] == sim["handovers"] * sim["steps_per_handover"]
-    assert results["robot"]["joint_limit_violation_episodes"] == 0
+    assert results.robot["joint_limit_violation_episodes"] == 0
     assert "stress.json" not in stress.summary(results) and "no gate" in stress.summary(results)
 
 
@@ -147,3 +148,13 @@ def test_the_command_reports_configuration_errors(capsys, monkeypatch):
     assert "stress.episodes" in capsys.readouterr().err
     assert cli.main(["stress", "--set", "stress.reliability=nope.json", "--quiet"]) == 1
     assert "stress.reliability: nope.json: no such file" in capsys.readouterr().err
+
+
+def test_the_old_module_path_warns_and_forwards():
+    import importlib
+    import sys
+
+    sys.modules.pop("jaxintent.robot.stress", None)
+    with pytest.warns(DeprecationWarning, match="jaxintent.stress"):
+        old = importlib.import_module("jaxintent.robot.stress")
+    assert old.run is stress.run and old.default_config is stress.default_config

@@ -6,8 +6,10 @@ import pytest
 
 from jaxintent import speech
 from jaxintent.configs import kitchen
+from jaxintent.data.types import Episodes, Sentences
 from jaxintent.scenario import Scenario
 from jaxintent.world import speech as world_speech
+from tests.speech.helpers import clip_of, sentence_of
 
 
 @pytest.fixture(scope="session")
@@ -46,3 +48,14 @@ def tiny_config():
 def tiny_model(tiny_clips, tiny_scenario, tiny_config):
     return speech.fit(tiny_clips, tiny_scenario, tiny_config, key=jax.random.key(0),
                       progress=False)
+
+
+@pytest.fixture(scope="session")
+def mixed_episodes(tiny_clips):
+    """Three episodes: a sentence, an empty recording (unavailable), one isolated word."""
+    audio = (sentence_of(tiny_clips, "board", "f00"), np.zeros(0, np.int16),
+             clip_of(tiny_clips, "coke", "f00"))
+    sentences = Sentences(audio=audio, texts=np.array(["", "", ""]),
+                          speakers=np.array(["f00"] * 3))
+    return Episodes(labels=np.array([0, 1, 2]), speech=sentences, gesture=None, gaze=None,
+                    objects=None)

@@ -6,16 +6,9 @@ import numpy as np
 import pytest
 
 from jaxintent import speech
-from jaxintent.data.types import Episodes, Sentences
-
-
-def _clip(clips, word, speaker):
-    return clips.audio[(clips.words == word) & (clips.speakers == speaker)][0]
-
-
-def _sentence(clips, keyword, speaker):
-    """'please <keyword> the': isolated clips laid end to end (3 s)."""
-    return np.concatenate([_clip(clips, w, speaker) for w in ("please", keyword, "the")])
+from jaxintent.modality import UNAVAILABLE
+from tests.speech.helpers import clip_of as _clip
+from tests.speech.helpers import sentence_of as _sentence
 
 
 def test_spotting_picks_the_keyword(tiny_model, tiny_clips, tiny_scenario):
@@ -63,26 +56,25 @@ def test_bad_waveforms_are_errors(tiny_model, waveform, rate, match):
         speech.predict_log_proba(tiny_model, waveform, sample_rate=rate)
 
 
-def test_episodes_mark_unusable_sentences(tiny_model, tiny_clips, tiny_scenario, tiny_config):
-    audio = (_sentence(tiny_clips, "board", "f00"), np.zeros(0, np.int16),
-             _clip(tiny_clips, "coke", "f00"))
-    sentences = Sentences(audio=audio, texts=np.array(["", "", ""]),
-                          speakers=np.array(["f00"] * 3))
-    episodes = Episodes(labels=np.array([0, 1, 2]), speech=sentences, gesture=None,
-                        gaze=None, objects=None)
-    log_p, available = speech.predict_episodes(tiny_model, episodes, tiny_scenario,
+def test_episodes_mark_unusable_sentences(tiny_model, mixed_episodes, tiny_scenario,
+                                          tiny_config):
+    log_p, available = speech.predict_episodes(tiny_model, mixed_episodes, tiny_scenario,
                                                tiny_config)
     assert log_p.shape == (3, 3)
     np.testing.assert_array_equal(available, [True, False, True])
-    np.testing.assert_allclose(log_p[0], speech.predict_log_proba(tiny_model, audio[0]),
-                               atol=1e-6)
-    figures = speech.evaluate(tiny_model, episodes, tiny_scenario, tiny_config)
+    # The project's rule (jaxintent.modality): an unavailable row is UNAVAILABLE, no
+    # distribution.
+    np.testing.assert_array_equal(log_p[1], np.full(3, UNAVAILABLE, np.float32))
+    np.testing.assert_allclose(
+        log_p[0], speech.predict_log_proba(tiny_model, mixed_episodes.speech.audio[0]),
+        atol=1e-6)
+    figures = speech.evaluate(tiny_model, mixed_episodes, tiny_scenario, tiny_config)
     assert figures["available"] == pytest.approx(2 / 3)
     assert 0 <= figures["mean_entropy_nats"] <= np.log(3)
     other = tiny_scenario.__class__(**{**tiny_scenario.__dict__,
                                        "intentions": tiny_scenario.intentions[::-1]})
     with pytest.raises(ValueError, match="trained for intentions"):
-        speech.predict_episodes(tiny_model, episodes, other, tiny_config)
+        speech.predict_episodes(tiny_model, mixed_episodes, other, tiny_config)
 
 
 def test_checkpoint_round_trip(tiny_model, tiny_clips, tmp_path):

@@ -5,9 +5,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from jaxintent.arm import kinematics
 from jaxintent.config import load_config
 from jaxintent.data.types import TRACKER_RATE
-from jaxintent.arm import kinematics
 from jaxintent.scenario import Scenario
 from jaxintent.world import reaching
 

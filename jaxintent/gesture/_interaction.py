@@ -4,8 +4,8 @@ Each paired demonstration (human wrist [T, 3], robot joints [T', 7]) is brought 
 phase grid and turned into one joint weight vector ``w = [w_human (3·B); w_robot (7·B)]``
 (:mod:`jaxintent.gesture.promp`, dof-major). One Gaussian ``N(μ_k, Σ_k)`` per intention is
 fitted by maximum likelihood on the labelled demonstrations (:func:`fit`, the variant of
-Trick et al. 2019); :func:`fit_em` fits the mixture by EM on unlabelled ones, as the
-original method does.
+Trick et al. 2019); :func:`~jaxintent.gesture.fit_em` fits the mixture by EM on
+unlabelled ones, as the original method does.
 
 * **Classification** (:func:`end_point_log_proba`) uses the last observed wrist point y:
   under component k, ``y ~ N(H μ_k, H Σ_k Hᵀ + R)`` with ``H = [I_3 ⊗ φ(1)ᵀ, 0]`` (the
@@ -19,6 +19,7 @@ original method does.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import NamedTuple
 
 import jax
@@ -26,14 +27,17 @@ import jax.numpy as jnp
 import numpy as np
 from ml_collections import config_dict
 
+from jaxintent import checkpoint
 from jaxintent.data.types import Episodes, Reaches
-from jaxintent.gesture import promp
-from jaxintent.gesture._gaussian import conditioning_gain, mvn_log_prob
+from jaxintent.gaussian import conditioning_gain, mvn_log_prob
+from jaxintent.gesture import _promp as promp
+from jaxintent.modality import UNAVAILABLE
 from jaxintent.scenario import Scenario
 
 HUMAN_DOFS = 3   # wrist x, y, z (m, scene frame)
 ROBOT_DOFS = 7   # arm joint angles (rad)
 PRIORS = ("uniform", "frequency")
+CHECKPOINT_FORMAT = "jaxintent.gesture.MoIPParams/1"
 
 
 def default_config() -> config_dict.ConfigDict:
@@ -90,9 +94,10 @@ def _check_config(config) -> None:
             raise ValueError(f"gesture.{field} must be positive, got {config[field]}")
 
 
-def fit(reaches: Reaches, scenario: Scenario, config, *, key: jax.Array | None = None
-        ) -> MoIPParams:
+def fit(reaches: Reaches, scenario: Scenario, config) -> MoIPParams:
     """Fits one interaction primitive per intention on labelled paired demonstrations.
+
+    Maximum likelihood, in closed form: nothing random, so no key.
 
     Args:
       reaches: human wrist trajectories [T_i, 3] with robot demonstrations [T'_i, 7]
@@ -100,8 +105,6 @@ def fit(reaches: Reaches, scenario: Scenario, config, *, key: jax.Array | None =
         intention.
       scenario: gives the number of intentions K.
       config: the ``gesture`` config (:func:`default_config`).
-      key: unused: the maximum-likelihood fit is closed form; accepted so that every
-        classifier is called alike.
 
     Returns:
       :class:`MoIPParams`.
@@ -111,7 +114,6 @@ def fit(reaches: Reaches, scenario: Scenario, config, *, key: jax.Array | None =
         range, intentions with fewer than two demonstrations, or a malformed recording
         (wrong shape, too short, NaN) -- each naming what is wrong.
     """
-    del key
     trajectories, labels, durations = _prepare(reaches, scenario, config, "gesture.fit")
     k = scenario.num_intentions
     counts = np.bincount(labels, minlength=k)
@@ -187,111 +189,6 @@ def _params(log_prior, mean, cov, centers, width, noise, num_samples, robot_dura
                       robot_duration=robot_duration)
 
 
-@jax.jit(static_argnames="iterations")
-def em(weights: jax.Array, responsibilities: jax.Array, regularization: float, *,
-       iterations: int) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array, jax.Array]:
-    """Expectation maximisation of a Gaussian mixture over weight vectors.
-
-    Starts with an M-step from ``responsibilities`` and alternates E- and M-steps:
-    ``r_nk ∝ π_k N(w_n; μ_k, Σ_k)`` (in log space), then ``π_k = Σ_n r_nk / N`` and
-    ``(μ_k, Σ_k)`` = :func:`~jaxintent.gesture.promp.weight_distribution` with weights
-    ``r_nk``, whose ridge ε keeps every Σ_k positive definite (and makes each M-step the
-    maximiser of the likelihood up to that ridge, so the log-likelihood rises up to a
-    term of order ε).
-
-    Args:
-      weights: [N, W] one weight vector per demonstration.
-      responsibilities: [N, C] initial soft assignment to C components (rows sum to 1).
-      regularization: ε on the covariances' diagonal.
-      iterations: EM iterations (static; a fixed count, so the loop is one ``scan``).
-
-    Returns:
-      ``(log_prior [C], mean [C, W], cov [C, W, W], responsibilities [N, C],
-      log_likelihood [iterations])``: the mixture of the last M-step, the responsibilities
-      it was computed from, and the data log-likelihood Σ_n log p(w_n) of the mixture of
-      each iteration's M-step.
-    """
-    n = weights.shape[0]
-
-    def m_step(r):
-        mean, cov = jax.vmap(promp.weight_distribution, in_axes=(None, None, 1))(
-            weights, regularization, r)
-        return jnp.log(jnp.sum(r, axis=0) / n), mean, cov
-
-    def log_joint(log_prior, mean, cov):            # [N, C] log π_c + log N(w_n; μ_c, Σ_c)
-        per_component = jax.vmap(jax.vmap(mvn_log_prob, in_axes=(0, None, None)),
-                                 in_axes=(None, 0, 0))(weights, mean, cov)
-        return log_prior[None, :] + per_component.T
-
-    def step(r, _):
-        mixture = m_step(r)
-        joint = log_joint(*mixture)
-        total = jax.nn.logsumexp(joint, axis=1)
-        return jnp.exp(joint - total[:, None]), jnp.sum(total)
-
-    r, history = jax.lax.scan(step, responsibilities.astype(weights.dtype), None,
-                              length=iterations)
-    return *m_step(r), r, history
-
-
-def fit_em(reaches: Reaches, scenario: Scenario, config, *, key: jax.Array,
-           num_components: int | None = None, iterations: int = 100,
-           init: str = "random") -> tuple[MoIPParams, jax.Array]:
-    """Fits the mixture by EM on demonstrations whose labels are not used (Ewerton et al.
-    2015), or are used only to start from the labelled fit.
-
-    The components are interaction patterns found in the data, not intentions: component
-    c need not be intention c. To classify intentions with them, map components to
-    intentions (e.g. by the labelled demonstrations each one explains); the robot's
-    response can use the most probable component.
-
-    Args:
-      reaches: paired demonstrations (``reaches.robot`` must not be None); labels are
-        ignored unless ``init="labels"`` (without labels, pass zeros).
-      scenario: the kitchen scenario.
-      config: the ``gesture`` config (:func:`default_config`).
-      key: picks the initial components for ``init="random"``.
-      num_components: C (default: the scenario's number of intentions).
-      iterations: EM iterations.
-      init: ``"random"`` (each demonstration assigned to the nearest of C demonstrations
-        drawn at random, k-means style) or ``"labels"`` (the labelled maximum-likelihood
-        fit, which EM then improves).
-
-    Returns:
-      ``(params, log_likelihood [iterations])``; ``params.log_prior`` holds the mixture
-      weights π_c and ``params.robot_duration`` the responsibility-weighted mean robot
-      durations.
-    """
-    trajectories, labels, durations = _prepare(reaches, scenario, config, "gesture.fit_em")
-    c = scenario.num_intentions if num_components is None else int(num_components)
-    n = trajectories.shape[0]
-    if not 1 <= c <= n:
-        raise ValueError(f"gesture.fit_em: num_components must lie in [1, {n}] (the "
-                         f"demonstrations), got {c}")
-    if init not in ("random", "labels"):
-        raise ValueError(f"gesture.fit_em: init must be 'random' or 'labels', got {init!r}")
-    if init == "labels" and c != scenario.num_intentions:
-        raise ValueError("gesture.fit_em: init='labels' needs one component per intention")
-    if int(iterations) < 1:
-        raise ValueError(f"gesture.fit_em: iterations must be at least 1, got {iterations}")
-    dtype = trajectories.dtype
-    centers = promp.centers(int(config.num_basis)).astype(dtype)
-    width = jnp.asarray(config.basis_width, dtype)
-    weights = _joint_weights(trajectories, centers, width, float(config.ridge))
-    if init == "labels":
-        start = jax.nn.one_hot(labels, c, dtype=weights.dtype)
-    else:
-        seeds = jax.random.choice(key, n, (c,), replace=False)
-        distance = jnp.sum((weights[:, None, :] - weights[seeds][None]) ** 2, axis=-1)
-        start = jax.nn.one_hot(jnp.argmin(distance, axis=1), c, dtype=weights.dtype)
-    log_prior, mean, cov, r, history = em(weights, start,
-                                          float(config.covariance_regularization),
-                                          iterations=int(iterations))
-    duration = (r.T @ jnp.asarray(durations, r.dtype)) / jnp.sum(r, axis=0)
-    return _params(log_prior, mean, cov, centers, width, float(config.observation_noise),
-                   trajectories.shape[1], duration), history
-
-
 @jax.jit
 def _joint_weights(trajectories, centers, width, ridge):
     """[N, W] joint weight vectors of time-normalised [N, T, 10] demonstrations."""
@@ -337,8 +234,9 @@ def predict_episodes(params: MoIPParams, episodes: Episodes, scenario: Scenario,
     """Gesture log-probabilities for every episode of a multimodal test set.
 
     An episode whose trajectory is too short (``config.min_samples``) or holds NaN
-    (tracking lost) has no usable gesture: it is marked unavailable, and its row holds
-    the uniform distribution only as a placeholder that the mask excludes.
+    (tracking lost) has no usable gesture: it is marked unavailable and, by the project's
+    one rule (:mod:`jaxintent.modality`), its row holds ``UNAVAILABLE`` (0.0) in every
+    entry -- finite, and not a distribution; fusion leaves it out through the mask.
 
     Args:
       params: a fitted mixture.
@@ -347,7 +245,8 @@ def predict_episodes(params: MoIPParams, episodes: Episodes, scenario: Scenario,
       config: the ``gesture`` config.
 
     Returns:
-      ``(log_probs [E, K], available [E] bool)``.
+      ``(log_probs [E, K], available [E] bool)``; rows with ``available`` False are all
+      ``UNAVAILABLE``.
 
     Raises:
       ValueError: if the scenario's K differs from the mixture's, the number of
@@ -372,8 +271,8 @@ def predict_episodes(params: MoIPParams, episodes: Episodes, scenario: Scenario,
             ends[i], available[i] = x[-1], True
     log_probs = jax.vmap(end_point_log_proba, in_axes=(None, 0))(
         params, jnp.asarray(ends, params.mean.dtype))
-    uniform = jnp.full_like(log_probs, -jnp.log(k))
-    return jnp.where(available[:, None], log_probs, uniform), jnp.asarray(available)
+    mask = jnp.asarray(available)
+    return jnp.where(mask[:, None], log_probs, UNAVAILABLE), mask
 
 
 @jax.jit
@@ -442,3 +341,21 @@ def robot_primitive(params: MoIPParams, intention: int) -> promp.ProMP:
     w = HUMAN_DOFS * params.centers.shape[0]
     return promp.ProMP(mean=params.mean[intention, w:], cov=params.cov[intention, w:, w:],
                        centers=params.centers, width=params.width)
+
+
+def save(params: MoIPParams, path: str | Path) -> Path:
+    """Writes a fitted mixture to ``path`` (one ``.npz``, :mod:`jaxintent.checkpoint`).
+
+    Returns:
+      The path written.
+    """
+    return checkpoint.save(params, path, format=CHECKPOINT_FORMAT)
+
+
+def load(path: str | Path) -> MoIPParams:
+    """Reads a mixture written by :func:`save`.
+
+    Raises:
+      ValueError: naming the file, if it is not a gesture checkpoint.
+    """
+    return checkpoint.load(MoIPParams, path, format=CHECKPOINT_FORMAT)

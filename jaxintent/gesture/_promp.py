@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxintent.gesture._gaussian import condition_gaussian
+from jaxintent.gaussian import condition_gaussian
 
 
 class ProMP(NamedTuple):

@@ -1,9 +1,10 @@
 """Gaussian conditioning and log-densities: the one home of the linear-Gaussian algebra.
 
-ProMP via-points (:mod:`jaxintent.gesture.promp`) condition through
-:func:`condition_gaussian`; the interaction-primitive conditioning, which applies one
-prior to many observations, uses its observation-independent half,
-:func:`conditioning_gain`. The mixture's likelihoods use :func:`mvn_log_prob`.
+A core module (it imports only JAX), so that any modality may use it. ProMP via-points
+(:mod:`jaxintent.gesture.promp`) condition through :func:`condition_gaussian`; the
+interaction-primitive conditioning, which applies one prior to many observations, uses
+its observation-independent half, :func:`conditioning_gain`. The mixture's likelihoods
+use :func:`mvn_log_prob`. ``jaxintent.gesture`` re-exports all three.
 """
 
 from __future__ import annotations
@@ -89,5 +90,3 @@ def mvn_log_prob(x: jax.Array, mean: jax.Array, cov: jax.Array) -> jax.Array:
     z = solve_triangular(chol, x - mean, lower=True)
     log_det = 2.0 * jnp.sum(jnp.log(jnp.diagonal(chol)))
     return -0.5 * (x.shape[-1] * jnp.log(2.0 * jnp.pi) + log_det + z @ z)
-
-

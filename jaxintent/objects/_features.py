@@ -1,11 +1,7 @@
-"""Scene-object modality: each object's distance to the working area, linear SVM.
+"""Scene-object features: each object's distance to the working-area centre.
 
-As in Trick et al. (2019): a scene's features are the horizontal distances of the
-scenario's objects to the working-area centre; an object outside the working area, or
-not detected, takes the fixed value ``outside_distance`` (where exactly a put-away
-object stands says nothing about the intention). A probabilistic linear SVM
-(``jaxintent.svm``) classifies them. Every scene is available: an empty table is
-information too.
+The rule for objects outside the area or undetected is described in
+:mod:`jaxintent.objects`.
 """
 
 from __future__ import annotations
@@ -15,24 +11,8 @@ import jax.numpy as jnp
 import numpy as np
 from ml_collections import config_dict
 
-from jaxintent import svm
-from jaxintent.data.types import Episodes, ObjectPlacements
+from jaxintent.data.types import ObjectPlacements
 from jaxintent.scenario import Scenario
-from jaxintent.svm import SVMParams, predict_log_proba
-from jaxintent.validation import validate_labels
-
-__all__ = ["SVMParams", "area_distances", "default_config", "features", "fit",
-           "predict_episodes", "predict_log_proba"]
-
-
-def default_config() -> config_dict.ConfigDict:
-    """Scene-object classifier settings."""
-    c = config_dict.ConfigDict()
-    c.C = 1.0                   # scikit-learn's default, which the paper's SVC used
-    # Beyond any in-area distance (the kitchen's radius is 0.17 m) and about as far as
-    # put-away objects stand; must exceed the working-area radius.
-    c.outside_distance = 0.5    # m
-    return c
 
 
 def area_distances(positions: jax.Array, present: jax.Array, center: jax.Array,
@@ -87,32 +67,3 @@ def features(placements: ObjectPlacements, scenario: Scenario,
                         jnp.asarray(scenario.working_area_center, dtype), radius,
                         config.outside_distance)
     return np.asarray(x), np.ones(positions.shape[0], bool)
-
-
-def fit(data: ObjectPlacements, scenario: Scenario, config: config_dict.ConfigDict, *,
-        key: jax.Array) -> SVMParams:
-    """Fits the scene-object classifier.
-
-    Args:
-      data: training scenes with labels.
-      scenario: objects, working area and intention names.
-      config: ``default_config()`` or an override.
-      key: ``jax.random`` key (the SVM's cross-validation split).
-
-    Returns:
-      The fitted ``SVMParams``; use ``predict_log_proba(params, X)``.
-    """
-    labels = validate_labels(data.labels, scenario.num_intentions, name="objects labels")
-    x, _ = features(data, scenario, config)
-    return svm.fit(x, labels, key=key, C=config.C, num_classes=scenario.num_intentions)
-
-
-def predict_episodes(params: SVMParams, episodes: Episodes, scenario: Scenario,
-                     config: config_dict.ConfigDict):
-    """Scene-object log-probabilities of each test episode.
-
-    Returns:
-      ``(log_probs [E, K], available [E])``; every episode is available.
-    """
-    x, available = features(episodes.objects, scenario, config)
-    return predict_log_proba(params, jnp.asarray(x, params.mean.dtype)), jnp.asarray(available)

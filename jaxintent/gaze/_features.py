@@ -1,19 +1,6 @@
-"""Gaze modality: distances of the mean gaze ray to each location of interest, linear SVM.
+"""Gaze features: the mean gaze ray of a recording and its distances to the locations.
 
-As in Trick et al. (2019): the last ``last_samples`` = 900 valid samples (3.6 s at
-250 Hz) of a recording give one mean gaze ray, from the mean eye position along the
-mean direction (the normalised sum of the unit directions); its features are the
-point-to-ray distances to the K intentions' locations, and a probabilistic linear SVM
-(``jaxintent.svm``) classifies them.
-
-The distance from a location ``L`` to the ray ``e + s d`` (``s >= 0``, ``|d| = 1``) is
-``|v - max(v.d, 0) d|`` with ``v = L - e``: the perpendicular distance for a location
-in front of the eye, the distance to the eye for one behind it.
-
-A sample is valid when its direction and eye position are finite and the direction is
-non-zero; NaN blinks and dropouts are skipped. A recording with fewer than
-``min_valid_samples`` valid samples either raises (``too_few_samples="error"``) or is
-marked unavailable (``"mask"``), so that fusion leaves gaze out of that episode.
+The geometry and the validity rule are described in :mod:`jaxintent.gaze`.
 """
 
 from __future__ import annotations
@@ -25,29 +12,10 @@ import jax.numpy as jnp
 import numpy as np
 from ml_collections import config_dict
 
-from jaxintent import svm
-from jaxintent.data.types import Episodes, GazeRecordings
+from jaxintent.data.types import GazeRecordings
 from jaxintent.scenario import Scenario
-from jaxintent.svm import SVMParams, predict_log_proba
-from jaxintent.validation import validate_labels
-
-__all__ = ["SVMParams", "default_config", "features", "fit", "mean_ray", "predict_episodes",
-           "predict_log_proba", "ray_distances"]
 
 _POLICIES = ("error", "mask")
-
-
-def default_config() -> config_dict.ConfigDict:
-    """Gaze-classifier settings."""
-    c = config_dict.ConfigDict()
-    c.C = 1.0                   # scikit-learn's default, which the paper's SVC used
-    c.last_samples = 900        # the paper's window: the last 900 valid samples (3.6 s)
-    # Below one second of valid data the mean ray rests on one or two fixations.
-    c.min_valid_samples = 250
-    # "mask": an episode with too little gaze loses the modality, not the whole run
-    # (fusion's availability mask exists for this); "error" raises instead.
-    c.too_few_samples = "mask"
-    return c
 
 
 def mean_ray(directions: jax.Array, eye: jax.Array, last: int):
@@ -133,37 +101,3 @@ def features(recordings: GazeRecordings, scenario: Scenario, config: config_dict
             f"gaze.too_few_samples='mask' to leave gaze out of such episodes instead")
     x[~available] = np.nan
     return x, available
-
-
-def fit(data: GazeRecordings, scenario: Scenario, config: config_dict.ConfigDict, *,
-        key: jax.Array) -> SVMParams:
-    """Fits the gaze classifier on the recordings that are available.
-
-    Args:
-      data: training recordings with labels.
-      scenario: locations of interest and intention names.
-      config: ``default_config()`` or an override.
-      key: ``jax.random`` key (the SVM's cross-validation split).
-
-    Returns:
-      The fitted ``SVMParams``; use ``predict_log_proba(params, X)``.
-    """
-    labels = validate_labels(data.labels, scenario.num_intentions, name="gaze labels")
-    x, available = features(data, scenario, config)
-    return svm.fit(x[available], labels[available], key=key, C=config.C,
-                   num_classes=scenario.num_intentions)
-
-
-def predict_episodes(params: SVMParams, episodes: Episodes, scenario: Scenario,
-                     config: config_dict.ConfigDict):
-    """Gaze log-probabilities for each test episode.
-
-    Returns:
-      ``(log_probs [E, K], available [E])``. Rows with ``available`` False hold 0, a
-      finite placeholder that is not a distribution: only the mask says gaze is missing.
-    """
-    x, available = features(episodes.gaze, scenario, config)
-    mask = jnp.asarray(available)
-    log_probs = predict_log_proba(params, jnp.asarray(np.where(available[:, None], x, 0.0),
-                                                      params.mean.dtype))
-    return jnp.where(mask[:, None], log_probs, 0.0), mask

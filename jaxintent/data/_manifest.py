@@ -1,0 +1,73 @@
+"""``manifest.json``: its constants, how ``save`` builds it and how ``load`` checks it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from jaxintent.data.types import SAMPLE_RATE, Dataset
+from jaxintent.scenario import Scenario
+
+FORMAT = "jaxintent-dataset"
+FORMAT_VERSION = 1
+MANIFEST = "manifest.json"
+REQUIRED_FIELDS = ("format", "format_version", "scenario", "sample_rates", "parts")
+EPISODE_SPLITS = {"episodes": "test", "calibration": "calibration"}
+
+
+def build_manifest(d: Dataset, parts: dict[str, Any]) -> dict[str, Any]:
+    """The manifest of ``d``, whose parts were written as the file index ``parts``."""
+    return {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "scenario": d.scenario.to_dict(),
+        "intentions": list(d.scenario.intention_names),
+        "sample_rates": {"speech": SAMPLE_RATE,
+                         "gesture": _rate(d, "gesture"), "gaze": _rate(d, "gaze")},
+        "parts": parts,
+        "provenance": d.provenance,
+    }
+
+
+def _rate(d: Dataset, modality: str) -> float | None:
+    for part in (getattr(d, modality), d.episodes and getattr(d.episodes, modality),
+                 d.calibration and getattr(d.calibration, modality)):
+        if part is not None:
+            return float(part.sample_rate)
+    return None
+
+
+def read_manifest(root: Path) -> tuple[dict[str, Any], Scenario]:
+    """Reads and checks ``root/manifest.json``; returns it and its scenario.
+
+    Raises:
+      ValueError: naming the manifest and the field at fault.
+    """
+    manifest_path = root / MANIFEST
+    if not manifest_path.is_file():
+        raise ValueError(f"{root}: not a jaxintent dataset (no {MANIFEST})")
+    try:
+        manifest = json.loads(manifest_path.read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{manifest_path}: not valid JSON ({e})") from None
+    missing = [f for f in REQUIRED_FIELDS if f not in manifest]
+    if missing:
+        raise ValueError(f"{manifest_path}: missing fields {missing} (required: "
+                         f"{list(REQUIRED_FIELDS)})")
+    if manifest["format"] != FORMAT:
+        raise ValueError(f"{manifest_path}: 'format' must be {FORMAT!r}, got "
+                         f"{manifest['format']!r}")
+    version = manifest["format_version"]
+    if not isinstance(version, int) or version > FORMAT_VERSION:
+        raise ValueError(f"{manifest_path}: format_version {version!r} is newer than this "
+                         f"jaxintent reads ({FORMAT_VERSION}); upgrade jaxintent")
+    try:
+        scenario = Scenario.from_dict(manifest["scenario"])
+    except (ValueError, KeyError, TypeError) as e:
+        raise ValueError(f"{manifest_path}: field 'scenario': {e}") from None
+    rate = manifest["sample_rates"].get("speech", SAMPLE_RATE)
+    if rate != SAMPLE_RATE:
+        raise ValueError(f"{manifest_path}: sample_rates.speech must be {SAMPLE_RATE}, got "
+                         f"{rate}")
+    return manifest, scenario

@@ -1,0 +1,197 @@
+"""The parts of a dataset on disk: WAV folders for speech, ``.npz`` files for the rest.
+
+Writers return the part's entry of the manifest's file index; ``Loader`` reads each part
+back, naming the file at fault in every error.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from jaxintent.data._manifest import MANIFEST
+from jaxintent.data._npz import read_npz, require, split_ragged, write_npz
+from jaxintent.data.types import (
+    SAMPLE_RATE,
+    Episodes,
+    GazeRecordings,
+    KeywordClips,
+    ObjectPlacements,
+    Reaches,
+    Sentences,
+)
+from jaxintent.data.wav import read_wav, write_wav
+from jaxintent.scenario import Scenario
+
+# --- writing --------------------------------------------------------------------------
+
+def write_keywords(k: KeywordClips, root: Path) -> dict[str, Any]:
+    clips, noise = [], []
+    count: dict[tuple[str, str], int] = {}
+    for audio, word, speaker in zip(k.audio, k.words, k.speakers, strict=True):
+        n = count[(speaker, word)] = count.get((speaker, word), -1) + 1
+        rel = f"speech/keywords/{_safe(speaker)}/{_safe(word)}-{n:02d}.wav"
+        _write_wav_file(root / rel, audio)
+        clips.append({"file": rel, "word": str(word), "speaker": str(speaker)})
+    kinds: dict[str, int] = {}
+    for audio, kind in zip(k.noise, k.noise_kinds, strict=True):
+        n = kinds[kind] = kinds.get(kind, -1) + 1
+        rel = f"speech/noise/{_safe(kind)}-{n:02d}.wav"
+        _write_wav_file(root / rel, audio)
+        noise.append({"file": rel, "kind": str(kind)})
+    return {"clips": clips, "noise": noise}
+
+
+def write_episodes(e: Episodes, names, root: Path, folder: str) -> dict[str, Any]:
+    arrays = {"labels": names[e.labels]}
+    arrays |= reaches_arrays(e.gesture, names, "gesture_", labels=False)
+    arrays |= gaze_arrays(e.gaze, names, "gaze_", labels=False)
+    arrays |= objects_arrays(e.objects, names, "objects_", labels=False)
+    write_npz(root / folder / "episodes.npz", arrays)
+    sentences = []
+    for i, (audio, text, speaker) in enumerate(
+            zip(e.speech.audio, e.speech.texts, e.speech.speakers, strict=True)):
+        rel = f"{folder}/sentences/{i:04d}.wav"
+        _write_wav_file(root / rel, audio)
+        sentences.append({"file": rel, "text": str(text), "speaker": str(speaker)})
+    return {"file": f"{folder}/episodes.npz", "sentences": sentences}
+
+
+def reaches_arrays(r: Reaches, names, prefix: str, labels: bool = True) -> dict:
+    a = {f"{prefix}human": np.concatenate(r.human),
+         f"{prefix}human_lengths": np.asarray([len(h) for h in r.human], np.int64),
+         f"{prefix}sample_rate": np.float64(r.sample_rate)}
+    if r.robot is not None:
+        a[f"{prefix}robot"] = np.concatenate(r.robot)
+        a[f"{prefix}robot_lengths"] = np.asarray([len(q) for q in r.robot], np.int64)
+    if labels:
+        a["labels"] = names[r.labels]
+    return a
+
+
+def gaze_arrays(g: GazeRecordings, names, prefix: str, labels: bool = True) -> dict:
+    a = {f"{prefix}directions": g.directions, f"{prefix}eye": g.eye,
+         f"{prefix}sample_rate": np.float64(g.sample_rate)}
+    if labels:
+        a["labels"] = names[g.labels]
+    return a
+
+
+def objects_arrays(o: ObjectPlacements, names, prefix: str, labels: bool = True) -> dict:
+    a = {f"{prefix}positions": o.positions, f"{prefix}present": o.present}
+    if labels:
+        a["labels"] = names[o.labels]
+    return a
+
+
+def _safe(name: str) -> str:
+    """A file-name-safe form of an id (letters, digits, '-', '_', '.')."""
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in str(name))
+
+
+def _write_wav_file(path: Path, audio: np.ndarray):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_wav(path, np.asarray(audio, np.int16))
+
+
+# --- reading --------------------------------------------------------------------------
+
+class Loader:
+    """Reads each part, naming the file at fault in every error."""
+
+    def __init__(self, root: Path, scenario: Scenario):
+        self.root, self.scenario = root, scenario
+
+    def _entry(self, entry: dict, field: str, where: str) -> Any:
+        if field not in entry:
+            raise ValueError(f"{self.root / MANIFEST}: {where} is missing field {field!r}")
+        return entry[field]
+
+    def _labels(self, arrays: dict, key: str, path: str) -> np.ndarray:
+        names = require(arrays, key, path)
+        try:
+            return np.asarray([self.scenario.intention_index(str(n)) for n in names], np.int32)
+        except ValueError as e:
+            raise ValueError(f"{path}: field {key!r}: {e}") from None
+
+    def keywords(self, entry: dict) -> KeywordClips:
+        where = "parts.keywords"
+        clips = self._entry(entry, "clips", where)
+        noise = self._entry(entry, "noise", where)
+        audio, words, speakers = [], [], []
+        for c in clips:
+            rel = self._entry(c, "file", f"{where}.clips[]")
+            audio.append(read_wav(self.root / rel))
+            words.append(str(self._entry(c, "word", f"{where}.clips[] ({rel})")))
+            speakers.append(str(self._entry(c, "speaker", f"{where}.clips[] ({rel})")))
+        noise_audio, kinds = [], []
+        for n in noise:
+            rel = self._entry(n, "file", f"{where}.noise[]")
+            noise_audio.append(read_wav(self.root / rel))
+            kinds.append(str(self._entry(n, "kind", f"{where}.noise[] ({rel})")))
+        for rel, a in zip((c["file"] for c in clips), audio, strict=True):
+            if len(a) != SAMPLE_RATE:
+                raise ValueError(f"{self.root / rel}: keyword clips must be exactly 1 s "
+                                 f"({SAMPLE_RATE} samples), got {len(a)}")
+        lengths = {len(a) for a in noise_audio}
+        length = min(lengths) if lengths else SAMPLE_RATE
+        return KeywordClips(
+            audio=np.stack(audio) if audio else np.zeros((0, SAMPLE_RATE), np.int16),
+            words=np.asarray(words, dtype=str), speakers=np.asarray(speakers, dtype=str),
+            # Noise recordings of different lengths are cut to the shortest.
+            noise=np.stack([a[:length] for a in noise_audio]) if noise_audio
+            else np.zeros((0, SAMPLE_RATE), np.int16),
+            noise_kinds=np.asarray(kinds, dtype=str))
+
+    def reaches(self, entry: dict, arrays=None, prefix: str = "", labels=None) -> Reaches:
+        rel = self._entry(entry, "file", "parts.gesture")
+        path = str(self.root / rel)
+        arrays = read_npz(self.root / rel) if arrays is None else arrays
+        human = split_ragged(arrays, f"{prefix}human", path, 3)
+        robot = (split_ragged(arrays, f"{prefix}robot", path, 7)
+                 if f"{prefix}robot" in arrays else None)
+        return Reaches(human=human, robot=robot,
+                       labels=self._labels(arrays, "labels", path) if labels is None else labels,
+                       sample_rate=float(require(arrays, f"{prefix}sample_rate", path)))
+
+    def gaze(self, entry: dict, arrays=None, prefix: str = "", labels=None) -> GazeRecordings:
+        rel = self._entry(entry, "file", "parts.gaze")
+        path = str(self.root / rel)
+        arrays = read_npz(self.root / rel) if arrays is None else arrays
+        return GazeRecordings(
+            directions=require(arrays, f"{prefix}directions", path),
+            eye=require(arrays, f"{prefix}eye", path),
+            labels=self._labels(arrays, "labels", path) if labels is None else labels,
+            sample_rate=float(require(arrays, f"{prefix}sample_rate", path)))
+
+    def objects(self, entry: dict, arrays=None, prefix: str = "", labels=None
+                ) -> ObjectPlacements:
+        rel = self._entry(entry, "file", "parts.objects")
+        path = str(self.root / rel)
+        arrays = read_npz(self.root / rel) if arrays is None else arrays
+        return ObjectPlacements(
+            positions=require(arrays, f"{prefix}positions", path),
+            present=require(arrays, f"{prefix}present", path).astype(bool),
+            labels=self._labels(arrays, "labels", path) if labels is None else labels)
+
+    def episodes(self, entry: dict) -> Episodes:
+        rel = self._entry(entry, "file", "parts.episodes")
+        path = str(self.root / rel)
+        arrays = read_npz(self.root / rel)
+        labels = self._labels(arrays, "labels", path)
+        sentences = self._entry(entry, "sentences", "parts.episodes")
+        audio = tuple(read_wav(self.root / self._entry(s, "file", "sentences[]"))
+                      for s in sentences)
+        speech = Sentences(
+            audio=audio,
+            texts=np.asarray([str(s.get("text", "")) for s in sentences], dtype=str),
+            speakers=np.asarray([str(s.get("speaker", "")) for s in sentences], dtype=str))
+        e = {"file": rel}
+        return Episodes(
+            labels=labels, speech=speech,
+            gesture=self.reaches(e, arrays, "gesture_", labels),
+            gaze=self.gaze(e, arrays, "gaze_", labels),
+            objects=self.objects(e, arrays, "objects_", labels))
+

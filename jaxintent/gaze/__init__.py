@@ -1,0 +1,42 @@
+"""Gaze modality: distances of the mean gaze ray to each location of interest, linear SVM.
+
+As in Trick et al. (2019): the last ``last_samples`` = 900 valid samples (3.6 s at
+250 Hz) of a recording give one mean gaze ray, from the mean eye position along the
+mean direction (the normalised sum of the unit directions); its features are the
+point-to-ray distances to the K intentions' locations, and a probabilistic linear SVM
+(``jaxintent.svm``) classifies them.
+
+The distance from a location ``L`` to the ray ``e + s d`` (``s >= 0``, ``|d| = 1``) is
+``|v - max(v.d, 0) d|`` with ``v = L - e``: the perpendicular distance for a location
+in front of the eye, the distance to the eye for one behind it.
+
+A sample is valid when its direction and eye position are finite and the direction is
+non-zero; NaN blinks and dropouts are skipped. A recording with fewer than
+``min_valid_samples`` valid samples either raises (``too_few_samples="error"``) or is
+marked unavailable (``"mask"``), so that fusion leaves gaze out of that episode; its row
+then holds ``UNAVAILABLE`` (0.0) in every entry, the project's one rule
+(:mod:`jaxintent.modality`).
+
+:data:`MODALITY` is the gaze classifier as a :class:`jaxintent.modality.Modality`.
+"""
+
+
+from jaxintent.gaze._classifier import default_config, fit, load, predict_episodes, save
+from jaxintent.gaze._features import features, mean_ray, ray_distances
+from jaxintent.modality import Modality
+from jaxintent.svm import SVMParams, predict_log_proba
+
+__all__ = ["MODALITY", "SVMParams", "default_config", "features", "fit", "load", "mean_ray",
+           "predict_episodes", "predict_log_proba", "ray_distances", "save"]
+
+
+def _fit_modality(data, scenario, config, *, key, progress=False) -> SVMParams:
+    """:func:`fit` called as every modality is: the key draws the SVM's cross-validation
+    split; the fit is quick, so there is no progress to show."""
+    del progress
+    return fit(data, scenario, config, key=key)
+
+
+MODALITY = Modality(name="gaze", train_field="gaze", episode_field="gaze",
+                    default_config=default_config, fit=_fit_modality,
+                    predict_episodes=predict_episodes, save=save, load=load)

@@ -1,0 +1,97 @@
+"""The gaze classifier: settings, fit, predictions for episodes, checkpoints."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from ml_collections import config_dict
+
+from jaxintent import checkpoint, svm
+from jaxintent.data.types import Episodes, GazeRecordings
+from jaxintent.gaze._features import features
+from jaxintent.modality import UNAVAILABLE
+from jaxintent.scenario import Scenario
+from jaxintent.svm import SVMParams, predict_log_proba
+from jaxintent.validation import validate_labels
+
+CHECKPOINT_FORMAT = "jaxintent.gaze.SVMParams/1"
+
+
+def default_config() -> config_dict.ConfigDict:
+    """Gaze-classifier settings."""
+    c = config_dict.ConfigDict()
+    c.C = 1.0                   # scikit-learn's default, which the paper's SVC used
+    c.last_samples = 900        # the paper's window: the last 900 valid samples (3.6 s)
+    # Below one second of valid data the mean ray rests on one or two fixations.
+    c.min_valid_samples = 250
+    # "mask": an episode with too little gaze loses the modality, not the whole run
+    # (fusion's availability mask exists for this); "error" raises instead.
+    c.too_few_samples = "mask"
+    return c
+
+
+def fit(data: GazeRecordings, scenario: Scenario, config: config_dict.ConfigDict, *,
+        key: jax.Array) -> SVMParams:
+    """Fits the gaze classifier on the recordings that are available.
+
+    Args:
+      data: training recordings with labels.
+      scenario: locations of interest and intention names.
+      config: ``default_config()`` or an override.
+      key: ``jax.random`` key (the SVM's cross-validation split).
+
+    Returns:
+      The fitted ``SVMParams``; use ``predict_log_proba(params, X)``.
+    """
+    labels = validate_labels(data.labels, scenario.num_intentions, name="gaze labels")
+    x, available = features(data, scenario, config)
+    return svm.fit(x[available], labels[available], key=key, C=config.C,
+                   num_classes=scenario.num_intentions)
+
+
+def predict_episodes(params: SVMParams, episodes: Episodes, scenario: Scenario,
+                     config: config_dict.ConfigDict):
+    """Gaze log-probabilities for each test episode.
+
+    A recording with too few valid samples (``config.min_valid_samples``) leaves gaze
+    out of its episode: by the project's one rule (:mod:`jaxintent.modality`) its row
+    holds ``UNAVAILABLE`` (0.0) in every entry -- finite, and not a distribution -- with
+    ``available`` False, and fusion leaves it out through the mask.
+
+    Args:
+      params: a fitted gaze classifier.
+      episodes: the test set; ``episodes.gaze`` holds one recording per episode.
+      scenario: gives the K locations of interest.
+      config: the ``gaze`` config.
+
+    Returns:
+      ``(log_probs [E, K], available [E] bool)``.
+    """
+    x, available = features(episodes.gaze, scenario, config)
+    mask = jnp.asarray(available)
+    # Unavailable rows of x are NaN; zeros keep the SVM's outputs finite before the mask.
+    log_probs = predict_log_proba(params, jnp.asarray(np.where(available[:, None], x, 0.0),
+                                                      params.mean.dtype))
+    return jnp.where(mask[:, None], log_probs, UNAVAILABLE), mask
+
+
+def save(params: SVMParams, path: str | Path) -> Path:
+    """Writes a fitted gaze classifier to ``path`` (one ``.npz``, :mod:`jaxintent.checkpoint`).
+
+    Returns:
+      The path written.
+    """
+    return checkpoint.save(params, path, format=CHECKPOINT_FORMAT)
+
+
+def load(path: str | Path) -> SVMParams:
+    """Reads a gaze classifier written by :func:`save`.
+
+    Raises:
+      ValueError: naming the file, if it is not a gaze checkpoint (an objects checkpoint,
+        also ``SVMParams``, included).
+    """
+    return checkpoint.load(SVMParams, path, format=CHECKPOINT_FORMAT)

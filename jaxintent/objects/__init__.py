@@ -1,0 +1,32 @@
+"""Scene-object modality: each object's distance to the working area, linear SVM.
+
+As in Trick et al. (2019): a scene's features are the horizontal distances of the
+scenario's objects to the working-area centre; an object outside the working area, or
+not detected, takes the fixed value ``outside_distance`` (where exactly a put-away
+object stands says nothing about the intention). A probabilistic linear SVM
+(``jaxintent.svm``) classifies them. Every scene is available: an empty table is
+information too, so no row is ever ``UNAVAILABLE`` (the project's one rule for
+unavailable observations, :mod:`jaxintent.modality`).
+
+:data:`MODALITY` is the scene-object classifier as a :class:`jaxintent.modality.Modality`.
+"""
+
+from jaxintent.modality import Modality
+from jaxintent.objects._classifier import default_config, fit, load, predict_episodes, save
+from jaxintent.objects._features import area_distances, features
+from jaxintent.svm import SVMParams, predict_log_proba
+
+__all__ = ["MODALITY", "SVMParams", "area_distances", "default_config", "features", "fit",
+           "load", "predict_episodes", "predict_log_proba", "save"]
+
+
+def _fit_modality(data, scenario, config, *, key, progress=False) -> SVMParams:
+    """:func:`fit` called as every modality is: the key draws the SVM's cross-validation
+    split; the fit is quick, so there is no progress to show."""
+    del progress
+    return fit(data, scenario, config, key=key)
+
+
+MODALITY = Modality(name="objects", train_field="objects", episode_field="objects",
+                    default_config=default_config, fit=_fit_modality,
+                    predict_episodes=predict_episodes, save=save, load=load)

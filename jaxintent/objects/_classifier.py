@@ -1,0 +1,87 @@
+"""The scene-object classifier: settings, fit, predictions for episodes, checkpoints."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+from ml_collections import config_dict
+
+from jaxintent import checkpoint, svm
+from jaxintent.data.types import Episodes, ObjectPlacements
+from jaxintent.objects._features import features
+from jaxintent.scenario import Scenario
+from jaxintent.svm import SVMParams, predict_log_proba
+from jaxintent.validation import validate_labels
+
+CHECKPOINT_FORMAT = "jaxintent.objects.SVMParams/1"
+
+
+def default_config() -> config_dict.ConfigDict:
+    """Scene-object classifier settings."""
+    c = config_dict.ConfigDict()
+    c.C = 1.0                   # scikit-learn's default, which the paper's SVC used
+    # Beyond any in-area distance (the kitchen's radius is 0.17 m) and about as far as
+    # put-away objects stand; must exceed the working-area radius.
+    c.outside_distance = 0.5    # m
+    return c
+
+
+def fit(data: ObjectPlacements, scenario: Scenario, config: config_dict.ConfigDict, *,
+        key: jax.Array) -> SVMParams:
+    """Fits the scene-object classifier.
+
+    Args:
+      data: training scenes with labels.
+      scenario: objects, working area and intention names.
+      config: ``default_config()`` or an override.
+      key: ``jax.random`` key (the SVM's cross-validation split).
+
+    Returns:
+      The fitted ``SVMParams``; use ``predict_log_proba(params, X)``.
+    """
+    labels = validate_labels(data.labels, scenario.num_intentions, name="objects labels")
+    x, _ = features(data, scenario, config)
+    return svm.fit(x, labels, key=key, C=config.C, num_classes=scenario.num_intentions)
+
+
+def predict_episodes(params: SVMParams, episodes: Episodes, scenario: Scenario,
+                     config: config_dict.ConfigDict):
+    """Scene-object log-probabilities of each test episode.
+
+    Every scene is available (an empty table is information too), so no row is ever
+    ``UNAVAILABLE``, the project's one rule for rows without an observation
+    (:mod:`jaxintent.modality`).
+
+    Args:
+      params: a fitted scene-object classifier.
+      episodes: the test set; ``episodes.objects`` holds one scene per episode.
+      scenario: the objects and the working area.
+      config: the ``objects`` config.
+
+    Returns:
+      ``(log_probs [E, K], available [E] bool)``; ``available`` is all True.
+    """
+    x, available = features(episodes.objects, scenario, config)
+    return predict_log_proba(params, jnp.asarray(x, params.mean.dtype)), jnp.asarray(available)
+
+
+def save(params: SVMParams, path: str | Path) -> Path:
+    """Writes a fitted scene-object classifier to ``path`` (one ``.npz``,
+    :mod:`jaxintent.checkpoint`).
+
+    Returns:
+      The path written.
+    """
+    return checkpoint.save(params, path, format=CHECKPOINT_FORMAT)
+
+
+def load(path: str | Path) -> SVMParams:
+    """Reads a scene-object classifier written by :func:`save`.
+
+    Raises:
+      ValueError: naming the file, if it is not an objects checkpoint (a gaze checkpoint,
+        also ``SVMParams``, included).
+    """
+    return checkpoint.load(SVMParams, path, format=CHECKPOINT_FORMAT)

@@ -1,0 +1,19 @@
+"""The pipeline: train and apply every registered modality, measure every subset.
+
+Between the modalities and the applications: ``reproduce`` and the stress test train
+with :func:`train`, classify episodes with :func:`predict` and measure fused subsets with
+:func:`evaluate_all_subsets`; none of them names a modality, they iterate
+:mod:`~jaxintent.pipeline.registry`.
+"""
+
+from jaxintent.pipeline import registry
+from jaxintent.pipeline._evaluate import (
+    SubsetEvaluation,
+    SubsetMetrics,
+    evaluate_all_subsets,
+    subset_metrics,
+)
+from jaxintent.pipeline._train import Classifiers, Predictions, predict, train
+
+__all__ = ["Classifiers", "Predictions", "SubsetEvaluation", "SubsetMetrics",
+           "evaluate_all_subsets", "predict", "registry", "subset_metrics", "train"]

@@ -1,0 +1,103 @@
+"""The paper's measures and calibration measures of every modality subset."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxintent import metrics
+from jaxintent.fusion import fuse_subsets, subset_masks
+
+
+class SubsetMetrics(NamedTuple):
+    """One modality subset's fused distributions, measured on N labelled episodes.
+
+    Variances are over episodes (ddof = 0); entropies in nats.
+    """
+
+    modalities: tuple[str, ...]
+    accuracy: float
+    entropy_mean: float
+    entropy_var: float
+    score_difference_mean: float
+    score_difference_var: float
+    nll: float
+    ece: float                      # 15 equal-width bins
+    brier: float
+    aurc: float                     # by maximum probability
+    confusion: np.ndarray           # [K, K] int, rows true, columns predicted
+    entropy: np.ndarray             # [N] per episode
+    score_difference: np.ndarray    # [N] per episode
+    prediction: np.ndarray          # [N] most probable intention per episode
+
+    @property
+    def size(self) -> int:
+        return len(self.modalities)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "modalities": list(self.modalities), "accuracy": self.accuracy,
+            "entropy_mean": self.entropy_mean, "entropy_var": self.entropy_var,
+            "score_difference_mean": self.score_difference_mean,
+            "score_difference_var": self.score_difference_var,
+            "nll": self.nll, "ece": self.ece, "brier": self.brier, "aurc": self.aurc,
+            "confusion": self.confusion.tolist(),
+            "per_example": {"entropy": self.entropy.tolist(),
+                            "score_difference": self.score_difference.tolist(),
+                            "prediction": self.prediction.tolist()},
+        }
+
+
+class SubsetEvaluation(NamedTuple):
+    """Every subset's fused distributions and measures."""
+
+    names: tuple[tuple[str, ...], ...]  # S subsets, by size then modality order
+    fused: jax.Array                    # [S, N, K] fused log-probabilities
+    metrics: tuple[SubsetMetrics, ...]  # S
+
+    def by_name(self) -> dict[tuple[str, ...], jax.Array]:
+        """Subset -> its fused log-probabilities [N, K]."""
+        return dict(zip(self.names, self.fused, strict=True))
+
+
+def evaluate_all_subsets(log_probs, mask, labels, modalities: Sequence[str]
+                         ) -> SubsetEvaluation:
+    """Fuses all 2^M − 1 subsets in one jitted call and measures each.
+
+    Args:
+      log_probs: [N, M, K]; mask: [N, M] bool; labels: [N] int.
+      modalities: the M names (the order of the M axis).
+    """
+    names, _ = subset_masks(tuple(modalities))
+    fused = fuse_subsets(jnp.asarray(log_probs), jnp.asarray(mask))
+    return SubsetEvaluation(names, fused, subset_metrics(fused, labels, names))
+
+
+def subset_metrics(fused: jax.Array, labels, names: Sequence[tuple[str, ...]]
+                   ) -> tuple[SubsetMetrics, ...]:
+    """The measures of each subset's fused distributions.
+
+    Args:
+      fused: [S, N, K] fused log-probabilities; labels: [N]; names: S tuples of modalities.
+    """
+    labels = jnp.asarray(labels)
+    rows = []
+    for name, lp in zip(names, fused, strict=True):
+        h = metrics.entropy(lp)
+        sd = metrics.score_difference(lp)
+        pred = jnp.argmax(lp, axis=-1)
+        k = lp.shape[-1]
+        confusion = jnp.zeros((k, k), jnp.int32).at[labels, pred].add(1)
+        rows.append(SubsetMetrics(
+            modalities=tuple(name), accuracy=float(metrics.accuracy(lp, labels)),
+            entropy_mean=float(jnp.mean(h)), entropy_var=float(jnp.var(h)),
+            score_difference_mean=float(jnp.mean(sd)), score_difference_var=float(jnp.var(sd)),
+            nll=float(metrics.nll(lp, labels)), ece=float(metrics.ece(lp, labels)),
+            brier=float(metrics.brier(lp, labels)), aurc=float(metrics.aurc(lp, labels)),
+            confusion=np.asarray(confusion), entropy=np.asarray(h),
+            score_difference=np.asarray(sd), prediction=np.asarray(pred)))
+    return tuple(rows)

@@ -1,0 +1,72 @@
+"""Learned reliability for fusion: a weighted log opinion pool and a Dirichlet fusion model.
+
+The Independent Opinion Pool (``jaxintent.fuse``) trusts each classifier's own confidence,
+and so cannot know that one is over-confident or degraded (a noisy microphone, a
+miscalibrated eye tracker). Two models here learn that trust from a calibration split, a
+set of labelled examples that is neither training nor test data:
+
+* the **weighted log opinion pool** ``p(y | x) ∝ Π_m p_m(y | x_m)^(w_m / T)``, with one
+  weight per modality (or per modality and intention, ``w_{m,y}``) and an optional
+  temperature T, fitted by minimising the negative log-likelihood of the true intention
+  with gradients through ``jaxintent.fuse``;
+* the **Dirichlet independent fusion model** (Trick & Rothkopf 2022): given the true
+  intention y, classifier m's output distribution x_m follows ``Dir(α_{m,y})``, so
+
+      p(y | x_1..M) ∝ p(y) Π_m Dir(x_m; α_{m,y}),
+
+  with α fitted by maximum a posteriori (the authors sample its posterior by Gibbs
+  sampling) and p(y) uniform or the calibration split's intention frequencies.
+
+Both contain the Independent Opinion Pool, start from it and are shrunk towards it by
+their priors: the pool at w = 1, T = 1, the Dirichlet model at ``α_{m,y,l} = 1 + δ_{yl}``
+(then ``Dir(x; α_y) = K! · x_y``). A modality whose mask is False drops out of either
+product, as in ``fuse``. Each fit is optax L-BFGS on the full calibration split inside one
+compiled ``lax.while_loop``, deterministic, compiled once per shape.
+
+References:
+  Trick, Koert, Peters & Rothkopf, "Multimodal uncertainty reduction for intention
+  recognition in human-robot interaction", IROS 2019 (the IOP and its next step).
+  Trick & Rothkopf, "Bayesian classifier fusion with an explicit model of correlation",
+  AISTATS 2022 (the Dirichlet model; IOP as its special case).
+  Genest & Zidek, "Combining probability distributions", Statistical Science 1986
+  (weighted logarithmic opinion pools).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+from jaxintent.reliability._compare import compare_methods
+from jaxintent.reliability._config import METHODS, METRICS, WEIGHTS, default_config
+from jaxintent.reliability._files import load_params, params_to_dict, save_params
+from jaxintent.reliability._fit import fit_dirichlet, fit_weights
+from jaxintent.reliability._fuse import (
+    dirichlet_log_likelihood,
+    fuse_dirichlet,
+    fuse_learned,
+    fuse_weighted,
+    tile_modalities,
+)
+from jaxintent.reliability._params import (
+    DirichletParams,
+    WeightedPoolParams,
+    positive,
+    positive_inverse,
+)
+
+__all__ = [
+    "METHODS", "METRICS", "WEIGHTS", "DirichletParams", "WeightedPoolParams",
+    "compare_methods", "default_config", "dirichlet_log_likelihood", "fit_dirichlet",
+    "fit_weights", "fuse_dirichlet", "fuse_learned", "fuse_weighted", "load_params",
+    "params_to_dict", "plot_methods", "positive", "positive_inverse", "save_params",
+    "tile_modalities",
+]
+
+
+def plot_methods(results_by_condition, path):
+    """Deprecated: ``jaxintent.plots.save(jaxintent.plots.fusion_methods(results), path)``."""
+    warnings.warn("jaxintent.reliability.plot_methods is deprecated and will be removed in 0.3; "
+                  "use jaxintent.plots.fusion_methods and jaxintent.plots.save",
+                  DeprecationWarning, stacklevel=2)
+    from jaxintent import plots  # figures live in the application layer
+    return plots.save(plots.fusion_methods(results_by_condition), path)

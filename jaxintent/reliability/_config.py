@@ -1,0 +1,64 @@
+"""The ``reliability`` config section and the names it may take."""
+
+from __future__ import annotations
+
+from ml_collections import config_dict
+
+WEIGHTS = ("modality", "modality_intention", "none")
+METHODS = ("weighted", "dirichlet")
+METRICS = ("accuracy", "nll", "ece", "aurc")
+
+
+def default_config() -> config_dict.ConfigDict:
+    """Hyper-parameters of both fits (the ``reliability`` section of a config)."""
+    c = config_dict.ConfigDict()
+    # One weight per modality: four numbers, well determined by a few dozen calibration
+    # episodes. "modality_intention" learns a weight per modality and intention (36 for
+    # the kitchen), which needs several examples of every intention; "none" learns no
+    # weights (use with temperature=True for plain temperature scaling of the IOP).
+    c.weights = "modality"
+    # A temperature divides the pooled log-probabilities. With learned weights it is
+    # redundant (w/T is again a weight), so it is off; its prior breaks the tie if on.
+    c.temperature = False
+    # Standard deviation of the Gaussian prior N(1, s²) on every weight (and on T). The
+    # prior adds (w - 1)² / (2 s² N) to the mean NLL: with s = 1 and 90 calibration
+    # episodes a weight of 3 costs 0.02 nats, less than what a misjudged modality costs,
+    # so the data decide; where they cannot (perfectly separable calibration outputs,
+    # whose NLL falls forever as weights grow) the prior keeps the weights finite.
+    c.weight_prior_scale = 1.0
+    # Standard deviation of the Gaussian prior N(0, s²) on log(α / (1 + δ)), the e-folds
+    # by which each concentration departs from the IOP's. Outputs close to one-hot make the
+    # Dirichlet likelihood unbounded (α → ∞ along a ridge); 3 e-folds is weak (a factor 20
+    # per standard deviation) yet keeps every α finite, and at 1 + δ without data.
+    c.alpha_prior_scale = 3.0
+    # That prior alone does not bound α: for a classifier that is confidently right on every
+    # calibration example the likelihood grows like log α for ever, faster than the prior
+    # (seen on the default run: α reached 1e16 and float32 log Γ lost every digit, test
+    # accuracy 0.20). A Gamma(1 + r·α₀, r) prior on each α, with its mode at the IOP's
+    # α₀ = 1 + δ, adds r·(α − α₀ − α₀ log(α/α₀)): it grows linearly in α and holds it near
+    # (examples × K) / r, a few hundred here, where float32 still resolves the density.
+    c.alpha_rate = 0.1
+    # The Dirichlet model's p(y): False keeps it uniform, as the IOP's (the world's splits
+    # are balanced, and a calibration split's frequencies say nothing about a new user);
+    # True uses the calibration split's intention frequencies (the maximum-likelihood p(y)).
+    c.fit_intention_prior = False
+    # L-BFGS iterations at most, and the gradient norm at which a fit stops early. Both
+    # objectives are smooth and low-dimensional (4 to 324 parameters): L-BFGS with a zoom
+    # line search converges in tens of iterations, without a learning rate to tune.
+    c.max_steps = 200
+    c.tolerance = 1e-5
+    return c
+
+
+def _check_config(config) -> None:
+    if config.weights not in WEIGHTS:
+        raise ValueError(f"reliability config: weights must be one of {WEIGHTS}, got "
+                         f"{config.weights!r}")
+    for field in ("weight_prior_scale", "alpha_prior_scale", "tolerance"):
+        if not config[field] > 0:
+            raise ValueError(f"reliability config: {field} must be > 0, got {config[field]}")
+    if not config.alpha_rate >= 0:
+        raise ValueError(f"reliability config: alpha_rate must be ≥ 0, got {config.alpha_rate}")
+    if not (isinstance(config.max_steps, int) and config.max_steps >= 1):
+        raise ValueError(f"reliability config: max_steps must be an integer ≥ 1, got "
+                         f"{config.max_steps!r}")

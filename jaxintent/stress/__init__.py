@@ -1,0 +1,52 @@
+"""The stress test: many gated handovers drawn from the kitchen world, simulated in batch.
+
+Design (every choice is also written to ``stress.json``):
+
+1. **Classifiers** are trained once per run with :func:`jaxintent.pipeline.train` on a
+   dataset generated from the config (``configs/stress.py``: the main job's training
+   sets, so the robot acts on the classifiers ``reproduce`` evaluates). The gesture model
+   is also the robot's: its interaction primitives plan every handover.
+2. **Observation pool**: building every handover's raw sensor data (speech synthesis,
+   CNN inference) is far too slow for 10⁵ episodes, so for each noise level
+   (``stress.noise_levels``: speech SNR, gaze-tracker offset, end-point scatter of the
+   reaches) ``pool_per_intention`` complete world episodes per intention are generated,
+   degraded and classified, giving per-modality log-probabilities, the observed wrist end
+   point and the palm position (the handover target) of each.
+3. **Handover episodes**: each of the N episodes draws an intention and a noise level
+   uniformly; each of its ``1 + gate.max_asks`` observations (the first and one per
+   possible re-ask) is a pool episode of that intention and level drawn with
+   replacement, so a re-ask is a fresh observation of the same person. Each modality of
+   each observation drops out with probability ``dropout`` (masked, never replaced by a
+   guess; a dropped gesture leaves the robot without an end point, and it follows the
+   unconditioned primitive). A fraction ``corrupt_fraction`` of observations has one
+   classifier output replaced by NaN and a fraction ``unreachable_fraction`` of episodes
+   has the person sitting ``unreachable_offset`` farther from the robot, to exercise the
+   failure paths: NaN outputs are masked and counted, unreachable hands are counted.
+4. **Gate sweep**: for each confidence measure, thresholds are set to the quantiles of
+   the episodes' best confidence that give each ``coverages`` target (so the curves of
+   the three measures are comparable), plus the ungated robot (act on the first
+   observation). Every (episode, observation) pair that some setting acts on is
+   simulated once and shared by all settings that choose it.
+5. **Simulation** with the chosen backend; each handover's state is checked for NaN at
+   every step (the count is reported).
+"""
+
+from jaxintent.stress._config import NOISE_FIELDS, check_config, default_config
+from jaxintent.stress._draws import (
+    Draws,
+    Setting,
+    checked_observations,
+    draw_episodes,
+    fusion_params,
+    sweep,
+)
+from jaxintent.stress._pool import ObservationPool, build_pool
+from jaxintent.stress._run import StressResults, evaluate, run, summary
+from jaxintent.stress._simulate import PLANNER, GateRow, Handovers, gate_row, simulate_acted
+
+__all__ = [
+    "NOISE_FIELDS", "PLANNER", "Draws", "GateRow", "Handovers", "ObservationPool", "Setting",
+    "StressResults", "build_pool", "check_config", "checked_observations", "default_config",
+    "draw_episodes", "evaluate", "fusion_params", "gate_row", "run", "simulate_acted",
+    "summary", "sweep",
+]

@@ -1,0 +1,82 @@
+"""The ``stress`` config section and its one boundary check."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ml_collections import config_dict
+
+from jaxintent import metrics
+from jaxintent.robot import gate as gate_lib
+from jaxintent.robot.backends import BACKENDS
+
+NOISE_FIELDS = ("speech_snr_db", "gaze_offset_deg", "end_point_std")
+
+
+def default_config() -> config_dict.ConfigDict:
+    """Stress-test parameters, each with the reason for its value."""
+    c = config_dict.ConfigDict()
+    c.episodes = 1000           # handover episodes (``--episodes`` overrides)
+    c.backend = "mujoco"        # "mujoco" (C, CPU threads) or "mjx" (``--backend``)
+    c.pool_per_intention = 20   # world episodes per intention and noise level: enough
+    #                             distinct observations that resampling rarely repeats one
+    #                             within an episode (3 draws out of 20)
+    # Sensor conditions, drawn uniformly per episode. Keys: speech_snr_db (noise mixed into
+    # the sentence), gaze_offset_deg (eye-tracker calibration error), end_point_std (m per
+    # axis, scatter of the reach end points, world.gesture.end_point_std).
+    c.noise_levels = config_dict.ConfigDict({
+        "clean": {},                      # the world as generated
+        # A busy kitchen: speech at 5 dB SNR (a running extractor hood), a tracker 4° off
+        # (a headset that slipped a little), hands held out less precisely (3 cm).
+        "noisy": {"speech_snr_db": 5.0, "gaze_offset_deg": 4.0, "end_point_std": 0.03},
+        # As in the main job's degraded conditions: 0 dB SNR, 8° tracker error, 4 cm.
+        "harsh": {"speech_snr_db": 0.0, "gaze_offset_deg": 8.0, "end_point_std": 0.04},
+    })
+    c.dropout = 0.1             # per modality and observation: occlusions, a missed word
+    c.corrupt_fraction = 0.01   # observations with one classifier output set to NaN
+    c.unreachable_fraction = 0.01  # episodes whose person sits out of the arm's reach
+    c.unreachable_offset = 0.6  # m farther from the robot (along -x): beyond its 0.85 m reach
+    c.measures = metrics.CONFIDENCE_MEASURES
+    c.coverages = (1.0, 0.99, 0.98, 0.95, 0.9, 0.85, 0.8, 0.7, 0.6, 0.5)
+    # A parameter file of `jaxintent reliability fit` to fuse with instead of the
+    # Independent Opinion Pool (empty: the IOP).
+    c.reliability = ""
+    c.ask_time = 4.0            # s an ask costs: the robot asks, the person repeats
+    c.chunk_size = 256          # episodes per MuJoCo C rollout call (memory bound)
+    c.video_episodes = 3        # handovers rendered to handovers.gif (0: none)
+    c.video_fps = 20            # frames per second of simulated time in the GIF
+    return c
+
+
+def check_config(config: config_dict.ConfigDict) -> None:
+    """Raises ``ValueError`` naming the field for an unusable stress config (with its
+    ``stress``, ``gate`` and ``robot`` sections)."""
+    for section in ("stress", "gate", "robot"):
+        if section not in config:
+            raise ValueError(f"the config has no {section!r} section; use configs/stress.py "
+                             "or add robot.default_config(), gate.default_config() and "
+                             "stress.default_config() to yours")
+    s = config.stress
+    if s.backend not in BACKENDS:
+        raise ValueError(f"stress.backend must be one of {BACKENDS}, got {s.backend!r}")
+    if int(s.episodes) < 1 or int(s.pool_per_intention) < 1:
+        raise ValueError("stress.episodes and stress.pool_per_intention must be positive")
+    for name, level in s.noise_levels.items():
+        unknown = sorted(set(level) - set(NOISE_FIELDS))
+        if unknown:
+            raise ValueError(f"stress.noise_levels.{name}: unknown settings {unknown}; "
+                             f"known: {list(NOISE_FIELDS)}")
+    if not s.noise_levels:
+        raise ValueError("stress.noise_levels must hold at least one level")
+    for field in ("dropout", "corrupt_fraction", "unreachable_fraction"):
+        if not 0 <= s[field] <= 1:
+            raise ValueError(f"stress.{field} must lie in [0, 1], got {s[field]}")
+    if any(not 0 < c <= 1 for c in s.coverages):
+        raise ValueError(f"stress.coverages must lie in (0, 1], got {s.coverages}")
+    unknown = sorted(set(s.measures) - set(metrics.CONFIDENCE_MEASURES))
+    if unknown:
+        raise ValueError(f"stress.measures: unknown {unknown}; use {metrics.CONFIDENCE_MEASURES}")
+    gate_lib.check_config(config.gate)
+    if s.reliability and not Path(s.reliability).is_file():
+        raise ValueError(f"stress.reliability: {s.reliability}: no such file (a parameter "
+                         "file of `jaxintent reliability fit`, or empty for the IOP)")

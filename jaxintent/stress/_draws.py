@@ -1,0 +1,130 @@
+"""Handover episodes drawn from the pool, and the gate settings that decide on them."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from ml_collections import config_dict
+
+from jaxintent import metrics
+from jaxintent.pipeline import registry
+from jaxintent.robot import gate as gate_lib
+from jaxintent.scenario import Scenario
+from jaxintent.stress._pool import ObservationPool
+
+
+def fusion_params(config: config_dict.ConfigDict, scenario: Scenario):
+    """The learned fusion parameters of ``stress.reliability``, or ``None`` (the IOP)."""
+    if not config.stress.reliability:
+        return None
+    from jaxintent.reliability import load_params
+
+    return load_params(config.stress.reliability, modalities=registry.names(),
+                       intentions=scenario.intention_names)
+
+
+class Draws(NamedTuple):
+    """N handover episodes of A + 1 observations each, drawn from a pool."""
+
+    labels: np.ndarray        # [N] true intention
+    level: np.ndarray         # [N] noise-level index
+    pool_index: np.ndarray    # [N, A + 1] the pool episode behind each observation
+    log_probs: np.ndarray     # [N, A + 1, M, K] (NaN where corrupted)
+    mask: np.ndarray          # [N, A + 1, M] available after dropout
+    end_points: np.ndarray    # [N, A + 1, 3] observed wrist end points
+    hands: np.ndarray         # [N, A + 1, 3] handover targets
+    unreachable: np.ndarray   # [N] bool, the person was moved out of reach
+
+
+def draw_episodes(pool: ObservationPool, stress: config_dict.ConfigDict, num_episodes: int,
+                  num_observations: int, num_levels: int, rng: np.random.Generator) -> Draws:
+    """Draws handover episodes from the pool (step 3 of :mod:`jaxintent.stress`)."""
+    k = int(pool.labels.max()) + 1
+    labels = rng.integers(k, size=num_episodes).astype(np.int32)
+    level = rng.integers(num_levels, size=num_episodes).astype(np.int32)
+    # Pool indices grouped by (label, level); every group has pool_per_intention entries.
+    groups = np.full((k, num_levels, stress.pool_per_intention), -1)
+    for lab in range(k):
+        for lev in range(num_levels):
+            groups[lab, lev] = np.flatnonzero((pool.labels == lab) & (pool.level == lev))
+    pick = rng.integers(stress.pool_per_intention, size=(num_episodes, num_observations))
+    index = groups[labels[:, None], level[:, None], pick]
+    log_probs = pool.log_probs[index].copy()
+    shape = (num_episodes, num_observations)
+    corrupt = rng.random(shape) < stress.corrupt_fraction
+    which = rng.integers(log_probs.shape[2], size=shape)
+    log_probs[corrupt, which[corrupt]] = np.nan
+    mask = pool.mask[index] & (rng.random(log_probs.shape[:3]) >= stress.dropout)
+    unreachable = rng.random(num_episodes) < stress.unreachable_fraction
+    shift = np.where(unreachable[:, None, None], [-stress.unreachable_offset, 0.0, 0.0], 0.0)
+    return Draws(labels=labels, level=level, pool_index=index, log_probs=log_probs,
+                 mask=mask, end_points=pool.end_points[index] + shift,
+                 hands=pool.hands[index] + shift, unreachable=unreachable)
+
+
+def checked_observations(draws: Draws) -> tuple[np.ndarray, np.ndarray, int]:
+    """Masks non-finite classifier outputs (boundary check, outside ``jit``).
+
+    Returns:
+      ``(log_probs, mask, count)``: non-finite rows replaced by zeros and masked (a
+      masked gesture also leaves the robot without a wrist end point); ``count`` is the
+      number of available (not dropped) outputs that were not finite.
+    """
+    finite = np.all(np.isfinite(draws.log_probs), axis=-1)
+    bad = ~finite & draws.mask
+    log_probs = np.where(finite[..., None], draws.log_probs, 0.0).astype(np.float32)
+    return log_probs, draws.mask & finite, int(bad.sum())
+
+
+class Setting(NamedTuple):
+    """One gate setting's decisions for the N episodes."""
+
+    kind: str                      # "ungated", "configured" (gate.measure/threshold) or
+    #                                "calibrated" (a coverage target)
+    measure: str | None
+    coverage_target: float | None
+    threshold: float | None
+    act: np.ndarray                # [N] bool
+    asks: np.ndarray               # [N] int, observation acted on (or max_asks)
+
+
+@jax.jit(static_argnames="measure")
+def _decide(fused, measure, thresholds):
+    """[C, N] gate decisions for C thresholds on [N, A + 1, K] fused distributions."""
+    per_episode = jax.vmap(gate_lib.decide, in_axes=(0, None, None))
+    return jax.vmap(per_episode, in_axes=(None, None, 0))(fused, measure, thresholds)
+
+
+def sweep(log_probs: np.ndarray, mask: np.ndarray, config: config_dict.ConfigDict,
+          params=None) -> tuple[list[Setting], np.ndarray]:
+    """All gate settings of the sweep (step 4) and the decided intention per observation.
+
+    ``params``: learned fusion parameters (``jaxintent.reliability``), or ``None`` for the
+    Independent Opinion Pool.
+
+    Returns:
+      ``(settings, intentions [N, A + 1])``: the ungated robot, the configured gate
+      (``gate.measure`` at ``gate.threshold``), then per measure one setting per coverage
+      target.
+    """
+    g, s = config.gate, config.stress
+    n = log_probs.shape[0]
+    # Fused once: every gate setting decides on the same per-observation distributions.
+    fused = jax.vmap(gate_lib.fused_per_ask, in_axes=(0, 0, None, None))(
+        jnp.asarray(log_probs), jnp.asarray(mask), bool(g.pool_asks), params)
+    intentions = np.asarray(jnp.argmax(fused, axis=-1), np.int32)
+    settings = [Setting("ungated", None, None, None, np.ones(n, bool), np.zeros(n, np.int32))]
+    configured = _decide(fused, g.measure, jnp.asarray([g.threshold], jnp.float32))
+    settings.append(Setting("configured", g.measure, None, float(g.threshold),
+                            np.asarray(configured.act[0]), np.asarray(configured.asks[0])))
+    for measure in s.measures:
+        confidence = np.asarray(metrics.confidence(fused, measure))
+        thresholds = gate_lib.calibrate_thresholds(confidence.max(axis=1), s.coverages)
+        decision = _decide(fused, measure, jnp.asarray(thresholds, jnp.float32))
+        for c, (coverage, threshold) in enumerate(zip(s.coverages, thresholds, strict=True)):
+            settings.append(Setting("calibrated", measure, float(coverage), float(threshold),
+                                    np.asarray(decision.act[c]), np.asarray(decision.asks[c])))
+    return settings, intentions

@@ -1,0 +1,67 @@
+"""The observation pool: classified world episodes under each noise level."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from ml_collections import config_dict
+from tqdm.auto import tqdm
+
+from jaxintent import seeds
+from jaxintent.pipeline import Classifiers, predict
+from jaxintent.scenario import Scenario
+
+
+class ObservationPool(NamedTuple):
+    """Classified world episodes to draw observations from (P episodes, M modalities)."""
+
+    log_probs: np.ndarray   # [P, M, K] per-modality log-probabilities
+    mask: np.ndarray        # [P, M] bool, modality available
+    labels: np.ndarray      # [P] true intention
+    level: np.ndarray       # [P] noise-level index
+    end_points: np.ndarray  # [P, 3] observed wrist end point (last tracked sample, m)
+    hands: np.ndarray       # [P, 3] palm position: where the object is handed over (m)
+
+
+def build_pool(config: config_dict.ConfigDict, classifiers: Classifiers, scenario: Scenario,
+               noise: np.ndarray, *, progress: bool = True) -> ObservationPool:
+    """Generates, degrades and classifies ``pool_per_intention`` episodes per intention and
+    noise level (step 2 of :mod:`jaxintent.stress`).
+
+    Args:
+      config: the full stress config.
+      classifiers: trained by :func:`jaxintent.pipeline.train`.
+      scenario: the kitchen scenario.
+      noise: [B, L] background-noise recordings (the training set's), mixed into speech.
+      progress: progress bar on stderr.
+    """
+    from jaxintent import world as world_lib
+    from jaxintent.world.degrade import degrade_episodes
+    from jaxintent.world.reaching import handover_point
+
+    s = config.stress
+    k = scenario.num_intentions
+    labels = np.repeat(np.arange(k, dtype=np.int32), s.pool_per_intention)
+    parts = []
+    levels = list(s.noise_levels.values())
+    for i, level in enumerate(tqdm(levels, desc="observation pool", unit="level",
+                                   disable=not progress)):
+        world = config.world.copy_and_resolve_references()
+        if "end_point_std" in level:
+            world.gesture.end_point_std = float(level["end_point_std"])
+        episodes = world_lib.generate_episodes(
+            scenario, world, labels, seeds.stream(config.seed, "stress_pool_episodes", i))
+        degradation = {key: float(level[key]) for key in ("speech_snr_db", "gaze_offset_deg")
+                       if key in level}
+        if degradation:
+            episodes = degrade_episodes(
+                episodes, noise=noise,
+                rng=seeds.rng(config.seed, "stress_pool_degradation", i), **degradation)
+        predictions = predict(classifiers, episodes, scenario, config)
+        ends = np.stack([np.asarray(h, np.float64)[-1] for h in episodes.gesture.human])
+        hands = np.stack([handover_point(scenario, world.gesture, e) for e in ends])
+        parts.append(ObservationPool(log_probs=predictions.log_probs, mask=predictions.mask,
+                                     labels=labels, level=np.full(len(labels), i, np.int32),
+                                     end_points=ends, hands=hands))
+    return ObservationPool(*(np.concatenate(x) for x in zip(*parts, strict=True)))
