@@ -1,0 +1,59 @@
+"""The package's shape: light imports, short modules and functions, one layering.
+
+The layering itself is checked by ``lint-imports`` (the contracts in pyproject.toml);
+these tests hold what it cannot see.
+"""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "jaxintent"
+MAX_MODULE_LINES = 400
+MAX_FUNCTION_LINES = 80
+
+
+@pytest.mark.parametrize("module", ["jaxintent.gesture", "jaxintent.fusion", "jaxintent.svm",
+                                    "jaxintent.speech", "jaxintent.gaze", "jaxintent.objects",
+                                    "jaxintent.reliability", "jaxintent.pipeline"])
+def test_numerics_load_neither_mujoco_nor_matplotlib(module):
+    code = (f"import {module}, sys; heavy = [m for m in ('mujoco', 'matplotlib') "
+            "if m in sys.modules]; assert not heavy, heavy")
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def _sources():
+    return sorted(PACKAGE.rglob("*.py"))
+
+
+@pytest.mark.parametrize("path", _sources(), ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_modules_and_functions_stay_short(path):
+    source = path.read_text()
+    assert len(source.splitlines()) <= MAX_MODULE_LINES, f"{path}: split it by concern"
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            length = node.end_lineno - node.lineno + 1
+            assert length <= MAX_FUNCTION_LINES, f"{path}:{node.lineno} {node.name}: {length}"
+
+
+def test_library_code_never_switches_the_matplotlib_backend():
+    for path in _sources():
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [f"{node.module}.{a.name}" for a in node.names]
+                     if isinstance(node, ast.ImportFrom) and node.module else [])
+            assert not any("pyplot" in n for n in names), path
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
+                assert ast.unparse(node.func) != "matplotlib.use", path
+
+
+def test_the_shipped_configs_have_a_section_per_registered_modality():
+    from jaxintent.config import load_config
+    from jaxintent.pipeline import registry
+
+    for name in ("default", "smoke", "paper", "stress"):
+        config = load_config(name)
+        assert all(m.name in config for m in registry.modalities()), name
