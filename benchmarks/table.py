@@ -172,13 +172,35 @@ def _default_fusion_rows(record: dict) -> list[dict]:
 def _fusion(record: dict) -> list[Row]:
     rows = _default_fusion_rows(record)
     if not rows:
-        return []
+        return _evaluate_subsets(record)
     r = rows[-1]
     return [Row("fusion", f"fuse {record['subsets']} subsets (M={record['M']}, "
                 f"K={record['K']}), N={_count(r['n'])}",
                 _rate(r["jax_examples_per_s"], "ex"), "numpy",
                 _rate(r["numpy_examples_per_s"], "ex"), _ratio(r["ratio_vs_numpy"]),
-                _floor(r, "fraction_of_copy_bandwidth", "copy bandwidth"))]
+                _floor(r, "fraction_of_copy_bandwidth", "copy bandwidth")),
+            *_evaluate_subsets(record)]
+
+
+def _evaluate_rows(record: dict) -> list[dict]:
+    # Results written before `evaluate_subsets` was measured have no `evaluate_rows`.
+    return sorted(record.get("evaluate_rows") or [], key=lambda r: r["n"])
+
+
+def _evaluate_subsets(record: dict) -> list[Row]:
+    rows = _evaluate_rows(record)
+    if not rows:
+        return []
+    r = rows[-1]
+    figure = (f"metrics of {record['subsets']} subsets without [S, N, K] "
+              f"(`evaluate_subsets`), N={_count(r['n'])}")
+    ours = _rate(r["jax_examples_per_s"], "ex")
+    floor = _floor(r, "fraction_of_copy_bandwidth", "copy bandwidth")
+    return [Row("fusion", figure, ours, "numpy (chunked, BLAS)",
+                _rate(r["numpy_examples_per_s"], "ex"), _ratio(r["ratio_vs_numpy"]), floor),
+            Row("fusion", figure, ours, "`fuse_subsets` + `metrics`",
+                _rate(r["materialising_examples_per_s"], "ex"),
+                _ratio(r["ratio_vs_materialising"]), floor)]
 
 
 def _floor(row: dict, key: str, of: str) -> str:
@@ -322,6 +344,9 @@ def _scaling(record: dict) -> list[tuple[str, str]]:
     if name == "fusion":
         add("examples/s (× numpy)", _default_fusion_rows(record), lambda r: _count(r["n"]),
             with_ratio("jax_examples_per_s", "ex", "ratio_vs_numpy"), "N")
+        add("`evaluate_subsets` examples/s (× numpy)", _evaluate_rows(record),
+            lambda r: _count(r["n"]), with_ratio("jax_examples_per_s", "ex", "ratio_vs_numpy"),
+            "N")
     elif name == "gesture":
         add("conditioned trajectories/s (× numpy)",
             sorted(record["conditioning"], key=lambda r: r["n"]), lambda r: _count(r["n"]),

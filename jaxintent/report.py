@@ -110,17 +110,20 @@ def _subset_table(results) -> list[str]:
     lines = [
         f"## All {len(results.subsets)} modality subsets (test episodes)",
         "",
-        f"Entropy in nats (max log {k} = {np.log(k):.3f}); variances over episodes. *Paper* "
-        "is the accuracy Trick et al. report, where they report one.",
+        f"Entropy in nats (max log {k} = {np.log(k):.3f}); variances over episodes; "
+        "[brackets]: 95 % percentile-bootstrap interval over the test episodes. *Paper* is "
+        "the accuracy Trick et al. report, where they report one.",
         "",
-        "| subset | accuracy | paper | entropy mean (var) | score diff. mean (var) | NLL "
-        "| ECE | Brier | AURC |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| subset | accuracy | 95 % interval | paper | entropy mean (var) | score diff. mean "
+        "(var) | NLL | ECE | Brier | AURC |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for s in results.subsets:
         reported = paper.ACCURACY.get(s.modalities)
+        ci = s.intervals.get("accuracy")
         lines.append(
             f"| {' + '.join(s.modalities)} | {s.accuracy:.3f} | "
+            f"{'' if ci is None else f'[{ci.low:.3f}, {ci.high:.3f}]'} | "
             f"{'' if reported is None else f'{reported:.2f}'} | "
             f"{s.entropy_mean:.3f} ({s.entropy_var:.3f}) | "
             f"{s.score_difference_mean:.3f} ({s.score_difference_var:.3f}) | "
@@ -149,6 +152,30 @@ def _claims(claims: paper.Claims) -> list[str]:
     ]
 
 
+def _fusion_comparisons(comparisons: dict[str, dict[str, dict[str, Any]]]) -> list[str]:
+    if not comparisons:
+        return []
+    lines = [
+        "",
+        "Learned fusion against the IOP on the same test episodes: mean per-episode "
+        "difference (learned − IOP) with a 95 % paired bootstrap interval; *excludes 0* "
+        "says whether the interval lies on one side of zero.",
+        "",
+        "| condition | method | NLL change | relative NLL change | accuracy change |",
+        "| --- | --- | ---: | ---: | ---: |",
+    ]
+
+    def cell(iv):
+        return f"{iv.estimate:+.3f} [{iv.low:+.3f}, {iv.high:+.3f}]" + (
+            " (excludes 0)" if iv.excludes_zero else "")
+
+    for condition, methods in comparisons.items():
+        for method, d in methods.items():
+            lines.append(f"| {condition} | {method} | {cell(d['nll_difference'])} | "
+                         f"{cell(d['nll_relative'])} | {cell(d['accuracy_difference'])} |")
+    return lines
+
+
 def _fusion_methods(fusion_methods: dict[str, dict[str, Any]]) -> list[str]:
     lines = [
         "## Fixed against learned fusion",
@@ -171,6 +198,7 @@ def _fusion_methods(fusion_methods: dict[str, dict[str, Any]]) -> list[str]:
 def report_markdown(results, figure_files: list[str]) -> str:
     """The report: measured table beside the paper's figures, the claims, fusion methods."""
     lines = [*_header(results), "", *_subset_table(results), "", *_claims(results.claims),
-             "", *_fusion_methods(results.fusion_methods), "", "## Figures", ""]
+             "", *_fusion_methods(results.fusion_methods),
+             *_fusion_comparisons(results.fusion_comparisons), "", "## Figures", ""]
     lines += [f"![{f}]({f})" for f in figure_files]
     return "\n".join(lines) + "\n"

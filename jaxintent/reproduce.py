@@ -28,6 +28,7 @@ from jaxintent.pipeline import (
     Classifiers,
     Predictions,
     SubsetMetrics,
+    compare_to_reference,
     evaluate_all_subsets,
     predict,
     train,
@@ -39,6 +40,7 @@ __all__ = ["Results", "predict", "run", "train", "versions"]
 log = logging.getLogger("jaxintent")
 VERSIONED = ("jaxintent", "jax", "jaxlib", "flax", "optax", "numpy", "mujoco", "mujoco-mjx")
 SPLITS = ("episodes", "calibration")  # test episodes, calibration episodes
+NOISE_SPLIT = {"episodes": "test", "calibration": "calibration"}
 
 
 class Results(NamedTuple):
@@ -51,6 +53,8 @@ class Results(NamedTuple):
     subsets: tuple[SubsetMetrics, ...]         # 2^M − 1, by size then modality order
     claims: paper.Claims
     fusion_methods: dict[str, dict[str, Any]]  # condition -> method -> scores
+    # condition -> learned method -> paired intervals against the IOP
+    fusion_comparisons: dict[str, dict[str, dict[str, Any]]]
     classifiers: dict[str, dict[str, Any]]     # modality -> what its fit recorded
     timing_s: dict[str, float]
     versions: dict[str, str]
@@ -65,7 +69,10 @@ class Results(NamedTuple):
         d = self._asdict()
         d.update(modalities=list(self.modalities), intentions=list(self.intentions),
                  labels=np.asarray(self.labels).tolist(),
-                 subsets=[s.to_json() for s in self.subsets], claims=self.claims.to_json())
+                 subsets=[s.to_json() for s in self.subsets], claims=self.claims.to_json(),
+                 fusion_comparisons={c: {m: {k: v.to_json() for k, v in d.items()}
+                                         for m, d in methods.items()}
+                                     for c, methods in self.fusion_comparisons.items()})
         return d
 
 
@@ -105,6 +112,7 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, data: str | Path | N
         config=config.to_dict(), modalities=classifiers.names,
         intentions=dataset.scenario.intention_names, labels=np.asarray(test.labels),
         subsets=evaluation.metrics, claims=claims, fusion_methods=fusion_methods,
+        fusion_comparisons={c: compare_to_reference(m) for c, m in fusion_methods.items()},
         classifiers=classifiers.summary(), timing_s={}, versions=versions(),
         machine={"platform": platform.platform(), "jax_backend": jax.default_backend()})
     with timings.timed("report"):
@@ -142,25 +150,29 @@ def compare_fusion(dataset: Dataset, classifiers: Classifiers,
     """Fixed against learned fusion, clean and under each degraded sensing condition.
 
     Degradations hit the calibration and the test episodes alike (a noisy microphone stays
-    noisy); only the modalities whose recordings a degradation touched are re-classified.
+    noisy), each split with its own seed stream and its own noise recordings, none of
+    them the keyword spotter's training noise; only the modalities whose recordings a
+    degradation touched are re-classified.
     Every condition's classifier outputs are saved to ``outputs_dir/<condition>-<split>.npz``.
 
     Returns:
       condition -> ``reliability.compare_methods`` result.
     """
+    from jaxintent import world
     from jaxintent.world.degrade import degrade_episodes
 
     conditions = {"clean": {}, **{name: dict(c) for name, c in
                                   config.reliability_conditions.items()}}
-    rng = seeds.rng(config.seed, "reproduce_conditions")
+    noise = {split: world.evaluation_noise(config, NOISE_SPLIT[split]) for split in SPLITS}
     scenario = dataset.scenario
     fusion_methods = {}
-    for condition, degradation in conditions.items():
+    for c, (condition, degradation) in enumerate(conditions.items()):
         outputs = {}
-        for split in SPLITS:
+        for s, split in enumerate(SPLITS):
             episodes, predictions = getattr(dataset, split), clean[split]
             if degradation:
-                degraded = degrade_episodes(episodes, noise=dataset.keywords.noise, rng=rng,
+                rng = seeds.rng(config.seed, "reproduce_conditions", c, s)
+                degraded = degrade_episodes(episodes, noise=noise[split], rng=rng,
                                             **degradation)
                 predictions = predict(classifiers, degraded, scenario, config,
                                       reuse=(episodes, predictions))

@@ -12,14 +12,25 @@ from __future__ import annotations
 import numpy as np
 
 STREAMS: dict[str, int] = {
-    # jaxintent stress: the world episodes of the observation pool, per noise level.
+    # jaxintent stress: the world episodes of the test pool, per replicate and noise level.
     "stress_pool_episodes": 2,
-    # jaxintent stress: the degradation of those pool episodes, per noise level.
+    # jaxintent stress: the degradation of those pool episodes.
     "stress_pool_degradation": 3,
-    # jaxintent stress: drawing handover episodes from the pool.
+    # jaxintent stress: drawing test handover episodes from the pool, per replicate.
     "stress_draws": 4,
-    # jaxintent reproduce: degrading the calibration and test episodes per condition.
+    # jaxintent reproduce: degrading the calibration and the test episodes, per condition
+    # and split (each its own stream).
     "reproduce_conditions": 7,
+    # jaxintent.world.evaluation_noise: background noise that degrades the calibration
+    # episodes, and (apart from it) the test episodes; never the training noise.
+    "world_calibration_noise": 8,
+    "world_test_noise": 9,
+    # jaxintent stress: the calibration pool (its world episodes and their degradation,
+    # per replicate and noise level) and the calibration episodes drawn from it, apart
+    # from the test pool's streams above (those are indexed by replicate too).
+    "stress_calibration_pool_episodes": 10,
+    "stress_calibration_pool_degradation": 11,
+    "stress_calibration_draws": 12,
 }
 
 

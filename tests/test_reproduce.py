@@ -13,7 +13,8 @@ from jaxintent.pipeline.registry import MODALITIES
 pytestmark = pytest.mark.slow
 
 SUBSET_KEYS = {"modalities", "accuracy", "entropy_mean", "entropy_var", "score_difference_mean",
-               "score_difference_var", "nll", "ece", "brier", "aurc", "confusion", "per_example"}
+               "score_difference_var", "nll", "ece", "brier", "aurc", "confusion", "per_example",
+               "intervals"}
 FIGURES = ("subsets.png", "entropy_per_example.png", "reliability_diagram.png",
            "risk_coverage.png", "confusion.png", "fusion_methods.png")
 
@@ -86,10 +87,12 @@ def test_numbers_are_internally_consistent(run):
     # The claims are what the subset table says, not computed elsewhere.
     table = [pipeline.SubsetMetrics(
         modalities=tuple(s["modalities"]), **{f: s[f] for f in pipeline.SubsetMetrics._fields
-                                               if f in s and f != "modalities"},
+                                               if f in s and f not in ("modalities", "intervals")},
         entropy=np.asarray(s["per_example"]["entropy"]),
         score_difference=np.asarray(s["per_example"]["score_difference"]),
-        prediction=np.asarray(s["per_example"]["prediction"])) for s in results["subsets"]]
+        prediction=np.asarray(s["per_example"]["prediction"]),
+        nll_per_example=np.asarray(s["per_example"]["nll"]), intervals={})
+        for s in results["subsets"]]
     assert results["claims"] == paper.check_claims(table).to_json()
     # The fixed pool of the comparison is the all-four subset of the table.
     full = results["subsets"][-1]

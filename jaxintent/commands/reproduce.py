@@ -16,6 +16,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data", type=Path, default=None,
                         help="a dataset directory to use instead of generating the "
                         "simulated kitchen (see README: dataset format)")
+    parser.add_argument("--seeds", type=int, default=1, metavar="N",
+                        help="run the main job for N seeds (world, training and test all "
+                        "reseeded) and write a summary with 95%% intervals across seeds "
+                        "(default: 1)")
+    parser.add_argument("--first-seed", type=int, default=None, metavar="S",
+                        help="the first of the N seeds (default: the config's seed)")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
 
 
@@ -28,13 +34,28 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as e:
         print(f"jaxintent reproduce: {e}", file=sys.stderr)
         return 1
-    out = args.out or Path("runs") / Path(str(args.config)).stem
+    if args.seeds < 1:
+        print(f"jaxintent reproduce: --seeds must be at least 1, got {args.seeds}",
+              file=sys.stderr)
+        return 1
+    name = Path(str(args.config)).stem
     try:
-        results = reproduce.run(config, out, data=args.data, progress=not args.quiet)
+        if args.seeds == 1:
+            out = args.out or Path("runs") / name
+            print(summary(reproduce.run(config, out, data=args.data,
+                                        progress=not args.quiet), out))
+        else:
+            from jaxintent import replicate
+
+            first = config.seed if args.first_seed is None else args.first_seed
+            out = args.out or Path("runs") / f"{name}-seeds{args.seeds}"
+            result = replicate.run_seeds(config, out, range(first, first + args.seeds),
+                                         data=args.data, progress=not args.quiet)
+            print(f"{out}: {len(result['seeds'])} seeds, {result['timing_s']['total']:.0f} s; "
+                  f"summary in {out / 'summary.md'}")
     except ValueError as e:
         print(f"jaxintent reproduce: {e}", file=sys.stderr)
         return 1
-    print(summary(results, out))
     return 0
 
 

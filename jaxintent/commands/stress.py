@@ -16,6 +16,17 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--backend", choices=("mujoco", "mjx"), default=None,
                         help="simulator: MuJoCo C on CPU threads or MJX on JAX devices "
                         "(default: the config's stress.backend)")
+    parser.add_argument("--gate", choices=("fixed", "risk"), default=None,
+                        help="the deployed gate: the config's fixed threshold, or the "
+                        "risk-controlling (Learn-then-Test) threshold for --alpha chosen on "
+                        "calibration episodes (default: the config's stress.deploy)")
+    parser.add_argument("--alpha", type=float, default=None,
+                        help="target wrong-decision rate of --gate risk (default: the "
+                        "config's stress.alpha)")
+    parser.add_argument("--seeds", type=int, default=None, metavar="N",
+                        help="replicates of fresh calibration and test pools, to count how "
+                        "often the test risk exceeds alpha (default: the config's "
+                        "stress.seeds)")
     parser.add_argument("--out", type=Path, default=None,
                         help="output directory (default: runs/stress-<backend>)")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
@@ -33,6 +44,9 @@ def run(args: argparse.Namespace) -> int:
         overrides.append(f"stress.episodes={args.episodes}")
     if args.backend is not None:
         overrides.append(f"stress.backend={args.backend}")
+    for flag, field in ((args.gate, "deploy"), (args.alpha, "alpha"), (args.seeds, "seeds")):
+        if flag is not None:
+            overrides.append(f"stress.{field}={flag}")
     try:
         config = load_config(args.config, overrides)
         backend = config.stress.backend if "stress" in config else "mujoco"

@@ -10,10 +10,12 @@ from jaxintent.pipeline import registry
 from jaxintent.pipeline._evaluate import (
     SubsetEvaluation,
     SubsetMetrics,
+    compare_to_reference,
     evaluate_all_subsets,
     subset_metrics,
 )
 from jaxintent.pipeline._train import Classifiers, Predictions, predict, train
 
 __all__ = ["Classifiers", "Predictions", "SubsetEvaluation", "SubsetMetrics",
-           "evaluate_all_subsets", "predict", "registry", "subset_metrics", "train"]
+           "compare_to_reference", "evaluate_all_subsets", "predict", "registry",
+           "subset_metrics", "train"]

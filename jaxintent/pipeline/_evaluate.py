@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxintent import metrics
+from jaxintent import intervals, metrics
 from jaxintent.fusion import fuse_subsets, subset_masks
 
 
@@ -33,6 +33,8 @@ class SubsetMetrics(NamedTuple):
     entropy: np.ndarray             # [N] per episode
     score_difference: np.ndarray    # [N] per episode
     prediction: np.ndarray          # [N] most probable intention per episode
+    nll_per_example: np.ndarray     # [N] −log p(true intention) per episode
+    intervals: dict[str, intervals.Interval]  # 95 % bootstrap over episodes, by measure
 
     @property
     def size(self) -> int:
@@ -48,7 +50,9 @@ class SubsetMetrics(NamedTuple):
             "confusion": self.confusion.tolist(),
             "per_example": {"entropy": self.entropy.tolist(),
                             "score_difference": self.score_difference.tolist(),
-                            "prediction": self.prediction.tolist()},
+                            "prediction": self.prediction.tolist(),
+                            "nll": self.nll_per_example.tolist()},
+            "intervals": {k: v.to_json() for k, v in self.intervals.items()},
         }
 
 
@@ -92,6 +96,9 @@ def subset_metrics(fused: jax.Array, labels, names: Sequence[tuple[str, ...]]
         pred = jnp.argmax(lp, axis=-1)
         k = lp.shape[-1]
         confusion = jnp.zeros((k, k), jnp.int32).at[labels, pred].add(1)
+        nll = -np.asarray(jnp.take_along_axis(lp, labels[:, None], axis=-1)[:, 0])
+        per_example = {"accuracy": np.asarray(pred == labels, np.float64), "nll": nll,
+                       "entropy_mean": np.asarray(h), "score_difference_mean": np.asarray(sd)}
         rows.append(SubsetMetrics(
             modalities=tuple(name), accuracy=float(metrics.accuracy(lp, labels)),
             entropy_mean=float(jnp.mean(h)), entropy_var=float(jnp.var(h)),
@@ -99,5 +106,34 @@ def subset_metrics(fused: jax.Array, labels, names: Sequence[tuple[str, ...]]
             nll=float(metrics.nll(lp, labels)), ece=float(metrics.ece(lp, labels)),
             brier=float(metrics.brier(lp, labels)), aurc=float(metrics.aurc(lp, labels)),
             confusion=np.asarray(confusion), entropy=np.asarray(h),
-            score_difference=np.asarray(sd), prediction=np.asarray(pred)))
+            score_difference=np.asarray(sd), prediction=np.asarray(pred),
+            nll_per_example=nll,
+            intervals={name: intervals.bootstrap(v) for name, v in per_example.items()}))
     return tuple(rows)
+
+
+def compare_to_reference(methods: dict[str, dict], reference: str = "iop"
+                         ) -> dict[str, dict[str, intervals.Interval]]:
+    """Paired intervals of each fusion method against ``reference`` on the same episodes.
+
+    Args:
+      methods: ``reliability.compare_methods`` output of one condition (each method with
+        ``per_example`` NLL and correctness).
+
+    Returns:
+      method -> ``{"nll_difference", "nll_relative", "accuracy_difference"}``: the mean
+      per-episode difference (method − reference), and the relative NLL change
+      (``mean NLL / reference's − 1``), each with a 95 % paired bootstrap interval.
+    """
+    ref = methods[reference]["per_example"]
+    out = {}
+    for name, scores in methods.items():
+        if name == reference:
+            continue
+        mine = scores["per_example"]
+        out[name] = {
+            "nll_difference": intervals.paired_bootstrap(mine["nll"], ref["nll"]),
+            "nll_relative": intervals.paired_ratio(mine["nll"], ref["nll"]),
+            "accuracy_difference": intervals.paired_bootstrap(mine["correct"],
+                                                              ref["correct"])}
+    return out

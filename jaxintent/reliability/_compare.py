@@ -25,7 +25,8 @@ def compare_methods(calibration: ClassifierOutputs, test: ClassifierOutputs,
     Returns:
       ``{"iop": scores, "weighted": scores, "dirichlet": scores}`` with ``scores =
       {"accuracy", "nll", "ece", "aurc"}`` as floats (ECE with 15 bins; AURC by maximum
-      probability); ``"weighted"`` also holds ``"weights"`` by modality name (per
+      probability) and ``"per_example": {"nll": [N], "correct": [N]}`` for paired
+      comparisons; ``"weighted"`` also holds ``"weights"`` by modality name (per
       intention: a mapping intention → weight) and, when learned, ``"temperature"``.
       JSON-ready.
     """
@@ -43,6 +44,10 @@ def compare_methods(calibration: ClassifierOutputs, test: ClassifierOutputs,
              "dirichlet": fuse_dirichlet(dirichlet, lp, mask)}
     results = {method: {name: float(getattr(metrics, name)(f, labels)) for name in METRICS}
                for method, f in fused.items()}
+    for method, f in fused.items():
+        results[method]["per_example"] = {
+            "nll": (-jnp.take_along_axis(f, labels[:, None], axis=-1)[:, 0]).tolist(),
+            "correct": metrics.correct(f, labels).astype(int).tolist()}
     named = params_to_dict(weighted, calibration.modalities, calibration.intentions)
     results["weighted"]["weights"] = named["weights"]
     if config.temperature:

@@ -16,7 +16,7 @@ world; the arm's kinematics live in :mod:`jaxintent.arm`.
     result = robot.outcomes(controller, plans, sim.monitor, true_intentions)
 """
 
-from jaxintent.robot import backends, episode, gate, scene
+from jaxintent.robot import backends, episode, gate, risk, scene
 from jaxintent.robot.backends import BACKENDS, MjxBackend, MujocoBackend, Simulation, make_backend
 from jaxintent.robot.episode import (
     OUTCOMES,
@@ -33,12 +33,13 @@ from jaxintent.robot.episode import (
     reference,
 )
 from jaxintent.robot.gate import Decision, calibrate_thresholds
+from jaxintent.robot.risk import RiskControl, risk_at, risk_controlling_threshold
 from jaxintent.robot.scene import Scene, build_scene
 
 __all__ = [
     "BACKENDS", "OUTCOMES", "Controller", "Decision", "HandoverPlan", "MjxBackend", "Monitor",
-    "MujocoBackend", "Outcome", "Scene", "Simulation", "backends", "build_scene",
-    "calibrate_thresholds", "default_config", "episode", "gate", "make_backend",
-    "make_controller", "num_steps", "outcomes", "plan_handover", "plan_handovers",
-    "reference", "scene",
+    "MujocoBackend", "Outcome", "RiskControl", "Scene", "Simulation", "backends",
+    "build_scene", "calibrate_thresholds", "default_config", "episode", "gate",
+    "make_backend", "make_controller", "num_steps", "outcomes", "plan_handover",
+    "plan_handovers", "reference", "risk", "risk_at", "risk_controlling_threshold", "scene",
 ]

@@ -22,21 +22,30 @@ Design (every choice is also written to ``stress.json``):
    classifier output replaced by NaN and a fraction ``unreachable_fraction`` of episodes
    has the person sitting ``unreachable_offset`` farther from the robot, to exercise the
    failure paths: NaN outputs are masked and counted, unreachable hands are counted.
-4. **Gate sweep**: for each confidence measure, thresholds are set to the quantiles of
-   the episodes' best confidence that give each ``coverages`` target (so the curves of
-   the three measures are comparable), plus the ungated robot (act on the first
-   observation). Every (episode, observation) pair that some setting acts on is
-   simulated once and shared by all settings that choose it.
+4. **Gate sweep, calibrated on held-out episodes**: a calibration pool (other world
+   episodes, spoken by the world's calibration voices, degraded with the calibration
+   split's own noise, from its own seed streams) gives ``calibration_episodes`` episodes
+   drawn the same way. Every threshold is chosen on them and only scored on the test
+   episodes: per confidence measure, the thresholds at the ``coverages`` quantiles of
+   the calibration episodes' best confidence, and the risk-controlling thresholds of
+   Learn-then-Test (:mod:`jaxintent.robot.risk`) for each target ``alphas`` at level
+   ``delta``; plus the ungated robot and the deployed gate (``deploy``: the fixed
+   ``gate.threshold``, or Learn-then-Test at ``alpha``; written to ``gate.json``). Every
+   (episode, observation) pair that some setting acts on is simulated once and shared
+   by all settings that choose it. ``seeds`` replicates redraw both pools and all
+   episodes and count how often the test risk exceeded ``alpha``.
 5. **Simulation** with the chosen backend; each handover's state is checked for NaN at
    every step (the count is reported).
 """
 
 from jaxintent.stress._config import NOISE_FIELDS, check_config, default_config
 from jaxintent.stress._draws import (
+    Calibration,
     Draws,
     Setting,
     checked_observations,
     draw_episodes,
+    fuse_observations,
     fusion_params,
     sweep,
 )
@@ -45,8 +54,9 @@ from jaxintent.stress._run import StressResults, evaluate, run, summary
 from jaxintent.stress._simulate import PLANNER, GateRow, Handovers, gate_row, simulate_acted
 
 __all__ = [
-    "NOISE_FIELDS", "PLANNER", "Draws", "GateRow", "Handovers", "ObservationPool", "Setting",
-    "StressResults", "build_pool", "check_config", "checked_observations", "default_config",
-    "draw_episodes", "evaluate", "fusion_params", "gate_row", "run", "simulate_acted",
-    "summary", "sweep",
+    "NOISE_FIELDS", "PLANNER", "Calibration", "Draws", "GateRow", "Handovers",
+    "ObservationPool", "Setting", "StressResults", "build_pool", "check_config",
+    "checked_observations", "default_config", "draw_episodes", "evaluate",
+    "fuse_observations", "fusion_params", "gate_row", "run", "simulate_acted", "summary",
+    "sweep",
 ]

@@ -11,6 +11,7 @@ from jaxintent.robot import gate as gate_lib
 from jaxintent.robot.backends import BACKENDS
 
 NOISE_FIELDS = ("speech_snr_db", "gaze_offset_deg", "end_point_std")
+DEPLOY = ("fixed", "risk")
 
 
 def default_config() -> config_dict.ConfigDict:
@@ -38,6 +39,22 @@ def default_config() -> config_dict.ConfigDict:
     c.unreachable_offset = 0.6  # m farther from the robot (along -x): beyond its 0.85 m reach
     c.measures = metrics.CONFIDENCE_MEASURES
     c.coverages = (1.0, 0.99, 0.98, 0.95, 0.9, 0.85, 0.8, 0.7, 0.6, 0.5)
+    # Thresholds are chosen on this many calibration episodes, drawn like the test episodes
+    # from a calibration pool of other world episodes (other voices, noise, seeds); as
+    # many as test episodes, so the calibration error is no larger than the test's.
+    c.calibration_episodes = 1000
+    # Risk-controlling gate (Learn-then-Test): for each target wrong-decision rate alpha,
+    # the loosest threshold whose calibration risk passes a finite-sample test at level
+    # delta, so that P(test risk > alpha) <= delta over the calibration draw.
+    c.alphas = (0.01, 0.02, 0.05)
+    c.delta = 0.1
+    # The gate the robot runs ("deployed" in stress.json and gate.json): "fixed" is
+    # gate.measure >= gate.threshold; "risk" the Learn-then-Test threshold for alpha.
+    c.deploy = "fixed"
+    c.alpha = 0.01
+    # Replicates: fresh calibration and test pools and draws per seed (the classifiers
+    # are trained once), to count how often the test risk exceeds alpha.
+    c.seeds = 1
     # A parameter file of `jaxintent reliability fit` to fuse with instead of the
     # Independent Opinion Pool (empty: the IOP).
     c.reliability = ""
@@ -76,6 +93,15 @@ def check_config(config: config_dict.ConfigDict) -> None:
     unknown = sorted(set(s.measures) - set(metrics.CONFIDENCE_MEASURES))
     if unknown:
         raise ValueError(f"stress.measures: unknown {unknown}; use {metrics.CONFIDENCE_MEASURES}")
+    if int(s.calibration_episodes) < 1 or int(s.seeds) < 1:
+        raise ValueError("stress.calibration_episodes and stress.seeds must be positive")
+    if s.deploy not in DEPLOY:
+        raise ValueError(f"stress.deploy must be one of {DEPLOY}, got {s.deploy!r}")
+    for alpha in (*s.alphas, s.alpha):
+        if not 0 < alpha <= 1:
+            raise ValueError(f"stress.alphas and stress.alpha must lie in (0, 1], got {alpha}")
+    if not 0 < s.delta < 1:
+        raise ValueError(f"stress.delta must lie in (0, 1), got {s.delta}")
     gate_lib.check_config(config.gate)
     if s.reliability and not Path(s.reliability).is_file():
         raise ValueError(f"stress.reliability: {s.reliability}: no such file (a parameter "

@@ -12,6 +12,7 @@ from ml_collections import config_dict
 from jaxintent import metrics
 from jaxintent.pipeline import registry
 from jaxintent.robot import gate as gate_lib
+from jaxintent.robot.risk import RiskControl, risk_controlling_threshold
 from jaxintent.scenario import Scenario
 from jaxintent.stress._pool import ObservationPool
 
@@ -80,15 +81,27 @@ def checked_observations(draws: Draws) -> tuple[np.ndarray, np.ndarray, int]:
 
 
 class Setting(NamedTuple):
-    """One gate setting's decisions for the N episodes."""
+    """One gate setting's decisions for the N test episodes, and how it was chosen."""
 
-    kind: str                      # "ungated", "configured" (gate.measure/threshold) or
-    #                                "calibrated" (a coverage target)
+    kind: str                      # "ungated", "deployed" (the gate the robot runs),
+    #                                "coverage" (a coverage target) or "risk" (Learn-then-
+    #                                Test at a target risk); thresholds of the last two
+    #                                come from the calibration episodes only
     measure: str | None
     coverage_target: float | None
     threshold: float | None
     act: np.ndarray                # [N] bool
     asks: np.ndarray               # [N] int, observation acted on (or max_asks)
+    risk_control: RiskControl | None = None  # "risk" (and a risk-deployed gate)
+
+
+class Calibration(NamedTuple):
+    """Calibration episodes for choosing thresholds: drawn like the test episodes, from a
+    calibration pool of other world episodes, voices, noise recordings and seeds."""
+
+    log_probs: np.ndarray   # [Nc, A + 1, M, K] (checked: finite, masked where not)
+    mask: np.ndarray        # [Nc, A + 1, M]
+    labels: np.ndarray      # [Nc] true intention
 
 
 @jax.jit(static_argnames="measure")
@@ -98,33 +111,61 @@ def _decide(fused, measure, thresholds):
     return jax.vmap(per_episode, in_axes=(None, None, 0))(fused, measure, thresholds)
 
 
+def fuse_observations(log_probs, mask, config: config_dict.ConfigDict, params=None
+                      ) -> jax.Array:
+    """[N, A + 1, K] the fused distribution after each observation of each episode."""
+    return jax.vmap(gate_lib.fused_per_ask, in_axes=(0, 0, None, None))(
+        jnp.asarray(log_probs), jnp.asarray(mask), bool(config.gate.pool_asks), params)
+
+
 def sweep(log_probs: np.ndarray, mask: np.ndarray, config: config_dict.ConfigDict,
-          params=None) -> tuple[list[Setting], np.ndarray]:
+          calibration: Calibration, params=None) -> tuple[list[Setting], np.ndarray]:
     """All gate settings of the sweep (step 4) and the decided intention per observation.
 
-    ``params``: learned fusion parameters (``jaxintent.reliability``), or ``None`` for the
-    Independent Opinion Pool.
+    Every threshold is chosen on ``calibration`` and only applied to the test episodes
+    (``log_probs``, ``mask``): changing the test episodes' labels changes no threshold.
+
+    Args:
+      log_probs, mask: [N, A + 1, M, K] and [N, A + 1, M] test observations.
+      config: the stress config (``gate`` and ``stress`` sections).
+      calibration: the calibration episodes.
+      params: learned fusion parameters (``jaxintent.reliability``), or ``None`` for the
+        Independent Opinion Pool.
 
     Returns:
-      ``(settings, intentions [N, A + 1])``: the ungated robot, the configured gate
-      (``gate.measure`` at ``gate.threshold``), then per measure one setting per coverage
-      target.
+      ``(settings, intentions [N, A + 1])``: the ungated robot, the deployed gate
+      (``gate.measure`` at ``gate.threshold``, or with ``stress.deploy = "risk"`` the
+      Learn-then-Test threshold for ``stress.alpha``), then per measure one setting per
+      coverage target and one per risk target ``stress.alphas``.
     """
     g, s = config.gate, config.stress
     n = log_probs.shape[0]
     # Fused once: every gate setting decides on the same per-observation distributions.
-    fused = jax.vmap(gate_lib.fused_per_ask, in_axes=(0, 0, None, None))(
-        jnp.asarray(log_probs), jnp.asarray(mask), bool(g.pool_asks), params)
+    fused = fuse_observations(log_probs, mask, config, params)
+    cal_fused = fuse_observations(calibration.log_probs, calibration.mask, config, params)
+    cal_wrong = np.asarray(jnp.argmax(cal_fused, -1)) != calibration.labels[:, None]
     intentions = np.asarray(jnp.argmax(fused, axis=-1), np.int32)
     settings = [Setting("ungated", None, None, None, np.ones(n, bool), np.zeros(n, np.int32))]
-    configured = _decide(fused, g.measure, jnp.asarray([g.threshold], jnp.float32))
-    settings.append(Setting("configured", g.measure, None, float(g.threshold),
-                            np.asarray(configured.act[0]), np.asarray(configured.asks[0])))
-    for measure in s.measures:
-        confidence = np.asarray(metrics.confidence(fused, measure))
-        thresholds = gate_lib.calibrate_thresholds(confidence.max(axis=1), s.coverages)
+
+    def decided(kind, measure, thresholds, targets, controls=None):
         decision = _decide(fused, measure, jnp.asarray(thresholds, jnp.float32))
-        for c, (coverage, threshold) in enumerate(zip(s.coverages, thresholds, strict=True)):
-            settings.append(Setting("calibrated", measure, float(coverage), float(threshold),
-                                    np.asarray(decision.act[c]), np.asarray(decision.asks[c])))
+        for c, (target, threshold) in enumerate(zip(targets, thresholds, strict=True)):
+            settings.append(Setting(kind, measure, target, float(threshold),
+                                    np.asarray(decision.act[c]), np.asarray(decision.asks[c]),
+                                    None if controls is None else controls[c]))
+
+    if s.deploy == "risk":
+        control = risk_controlling_threshold(
+            np.asarray(metrics.confidence(cal_fused, g.measure)), cal_wrong, s.alpha, s.delta)
+        decided("deployed", g.measure, [control.threshold], [None], [control])
+    else:
+        decided("deployed", g.measure, [float(g.threshold)], [None])
+    for measure in s.measures:
+        confidence = np.asarray(metrics.confidence(cal_fused, measure))
+        decided("coverage", measure,
+                gate_lib.calibrate_thresholds(confidence.max(axis=1), s.coverages), s.coverages)
+        controls = [risk_controlling_threshold(confidence, cal_wrong, alpha, s.delta)
+                    for alpha in s.alphas]
+        decided("risk", measure, [c.threshold for c in controls], [None] * len(controls),
+                controls)
     return settings, intentions

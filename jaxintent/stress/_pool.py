@@ -24,40 +24,59 @@ class ObservationPool(NamedTuple):
     hands: np.ndarray       # [P, 3] palm position: where the object is handed over (m)
 
 
+# Per pool split: the voices of its sentences and its seed streams (episodes, degradation).
+SPLITS = {"calibration": ("stress_calibration_pool_episodes",
+                          "stress_calibration_pool_degradation"),
+          "test": ("stress_pool_episodes", "stress_pool_degradation")}
+
+
 def build_pool(config: config_dict.ConfigDict, classifiers: Classifiers, scenario: Scenario,
-               noise: np.ndarray, *, progress: bool = True) -> ObservationPool:
+               *, split: str = "test", replicate: int = 0, progress: bool = True
+               ) -> ObservationPool:
     """Generates, degrades and classifies ``pool_per_intention`` episodes per intention and
     noise level (step 2 of :mod:`jaxintent.stress`).
+
+    The calibration and the test pool share nothing but the classifiers: their sentences
+    are spoken by the world's calibration or test voices, their speech is degraded with
+    that split's own noise recordings (``jaxintent.world.evaluation_noise``, never the
+    keyword spotter's training noise), and every draw comes from the split's own seed
+    streams (indexed by ``replicate``).
 
     Args:
       config: the full stress config.
       classifiers: trained by :func:`jaxintent.pipeline.train`.
       scenario: the kitchen scenario.
-      noise: [B, L] background-noise recordings (the training set's), mixed into speech.
+      split: ``"calibration"`` or ``"test"``.
+      replicate: which replicate's seed streams to draw from.
       progress: progress bar on stderr.
     """
     from jaxintent import world as world_lib
     from jaxintent.world.degrade import degrade_episodes
     from jaxintent.world.reaching import handover_point
 
+    if split not in SPLITS:
+        raise ValueError(f"build_pool: split must be one of {list(SPLITS)}, got {split!r}")
+    episode_stream, degradation_stream = SPLITS[split]
+    noise = world_lib.evaluation_noise(config, split)
     s = config.stress
     k = scenario.num_intentions
     labels = np.repeat(np.arange(k, dtype=np.int32), s.pool_per_intention)
     parts = []
     levels = list(s.noise_levels.values())
-    for i, level in enumerate(tqdm(levels, desc="observation pool", unit="level",
+    for i, level in enumerate(tqdm(levels, desc=f"{split} pool", unit="level",
                                    disable=not progress)):
         world = config.world.copy_and_resolve_references()
         if "end_point_std" in level:
             world.gesture.end_point_std = float(level["end_point_std"])
         episodes = world_lib.generate_episodes(
-            scenario, world, labels, seeds.stream(config.seed, "stress_pool_episodes", i))
+            scenario, world, labels, seeds.stream(config.seed, episode_stream, replicate, i),
+            split=split)
         degradation = {key: float(level[key]) for key in ("speech_snr_db", "gaze_offset_deg")
                        if key in level}
         if degradation:
             episodes = degrade_episodes(
                 episodes, noise=noise,
-                rng=seeds.rng(config.seed, "stress_pool_degradation", i), **degradation)
+                rng=seeds.rng(config.seed, degradation_stream, replicate, i), **degradation)
         predictions = predict(classifiers, episodes, scenario, config)
         ends = np.stack([np.asarray(h, np.float64)[-1] for h in episodes.gesture.human])
         hands = np.stack([handover_point(scenario, world.gesture, e) for e in ends])

@@ -1,10 +1,11 @@
-"""The stress test's run: train, pool, draw, gate, simulate, and the files it writes."""
+"""The stress test's run: train, pools, draws, gate sweep, simulation, and its files."""
 
 from __future__ import annotations
 
 import dataclasses
 import json
 import logging
+import math
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -12,12 +13,18 @@ import jax
 import numpy as np
 from ml_collections import config_dict
 
-from jaxintent import seeds
+from jaxintent import intervals, seeds
 from jaxintent.pipeline import registry, train
 from jaxintent.robot import episode as episode_lib
 from jaxintent.scenario import Scenario
 from jaxintent.stress._config import check_config
-from jaxintent.stress._draws import checked_observations, draw_episodes, fusion_params, sweep
+from jaxintent.stress._draws import (
+    Calibration,
+    checked_observations,
+    draw_episodes,
+    fusion_params,
+    sweep,
+)
 from jaxintent.stress._pool import ObservationPool, build_pool
 from jaxintent.stress._simulate import (
     GateRow,
@@ -39,103 +46,205 @@ class StressResults(NamedTuple):
     episodes: int
     backend: str
     design: dict[str, Any]
-    settings: tuple[GateRow, ...]      # ungated, configured, then per measure and coverage
+    settings: tuple[GateRow, ...]      # ungated, deployed, then per measure: coverage, risk
     robot: dict[str, Any]              # motion quality over every simulated handover
     bad_input: dict[str, int]
     simulation: dict[str, Any]
     video: dict[str, Any]
     timing_s: dict[str, float]
+    replicates: tuple[dict[str, Any], ...] = ()  # further seeds: their risk and deployed rows
+    risk_control: dict[str, Any] | None = None   # over replicates: how often risk > alpha
 
     def at_coverage(self, coverage: float = 0.9) -> dict[str, GateRow | None]:
         """Per confidence measure, its calibrated setting for ``coverage``."""
-        measures = dict.fromkeys(r.measure for r in self.settings if r.kind == "calibrated")
-        return {m: next((r for r in self.settings if r.kind == "calibrated"
+        measures = dict.fromkeys(r.measure for r in self.settings if r.kind == "coverage")
+        return {m: next((r for r in self.settings if r.kind == "coverage"
                          and r.measure == m and r.coverage_target == coverage), None)
                 for m in measures}
 
+    @property
+    def deployed(self) -> GateRow:
+        return next(r for r in self.settings if r.kind == "deployed")
+
     def to_json(self) -> dict[str, Any]:
-        rows = [r._asdict() for r in self.settings]
         return {"episodes": self.episodes, "backend": self.backend, "design": self.design,
-                "settings": rows,
-                "at_coverage_0.9": {m: None if r is None else r._asdict()
+                "settings": [_row_json(r) for r in self.settings],
+                "at_coverage_0.9": {m: None if r is None else _row_json(r)
                                     for m, r in self.at_coverage(0.9).items()},
                 "robot": self.robot, "bad_input": self.bad_input,
-                "simulation": self.simulation, "video": self.video, "timing_s": self.timing_s}
+                "simulation": self.simulation, "video": self.video,
+                "replicates": list(self.replicates), "risk_control": self.risk_control,
+                "timing_s": self.timing_s}
+
+
+def _row_json(row: GateRow) -> dict[str, Any]:
+    d = row._asdict()
+    if d["threshold"] is not None and not math.isfinite(d["threshold"]):
+        d["threshold"] = None  # never acts (JSON has no infinity); risk_control says so
+    return d
 
 
 def run(config: config_dict.ConfigDict, out: str | Path, *, progress: bool = True
         ) -> StressResults:
-    """Runs the stress test and writes ``stress.json``, ``risk_coverage.png`` and, where
-    offscreen rendering works, ``handovers.gif`` to ``out``.
+    """Runs the stress test and writes ``stress.json``, ``gate.json``, ``risk_coverage.png``
+    and, where offscreen rendering works, ``handovers.gif`` to ``out``.
+
+    The classifiers are trained once; each of ``stress.seeds`` replicates draws fresh
+    calibration and test pools and episodes from its own seed streams, so the replicates
+    show how often a threshold chosen on calibration episodes breaks its risk target on
+    test episodes (the Learn-then-Test guarantee is over that draw, given the
+    classifiers). The first replicate's full results are the file's main body.
 
     Args:
       config: a stress config (``configs/stress.py``); ``stress.episodes`` and
         ``stress.backend`` choose the size and the simulator.
       out: output directory (created).
       progress: progress bars on stderr.
-
-    Returns:
-      The :class:`StressResults` (also written as ``stress.json``).
     """
     from jaxintent import world as world_lib
 
     check_config(config)
+    out = Path(out)
     timings = Timings()
     scenario = Scenario.from_dict(config.scenario.to_dict())
     with timings.timed("train"):
         dataset = world_lib.generate(config, progress=progress)
         classifiers = train(dataset, config, key=jax.random.PRNGKey(config.seed),
                             progress=progress)
-    with timings.timed("pool"):
-        pool = build_pool(config, classifiers, scenario, dataset.keywords.noise,
-                          progress=progress)
-    return _evaluate(config, pool, classifiers.params["gesture"], scenario, Path(out),
-                     timings, progress=progress)
+    moip = classifiers.params["gesture"]
+    main, replicates = None, []
+    for replicate in range(int(config.stress.seeds)):
+        log.info("stress replicate %d of %d", replicate + 1, int(config.stress.seeds))
+        with timings.timed("pool"):
+            pools = {split: build_pool(config, classifiers, scenario, split=split,
+                                       replicate=replicate, progress=progress)
+                     for split in ("calibration", "test")}
+        results = _evaluate(config, pools["calibration"], pools["test"], moip, scenario, out,
+                            Timings(), replicate=replicate, progress=progress,
+                            files=replicate == 0)
+        if replicate == 0:
+            main = results
+            timings.update(results.timing_s)
+        else:
+            replicates.append(_replicate_json(replicate, results))
+    main = main._replace(replicates=tuple(replicates),
+                         risk_control=_risk_over_replicates(main, replicates))
+    main = main._replace(timing_s=timings.rounded(total=True))
+    _write(main, config, out)
+    return main
 
 
-def evaluate(config: config_dict.ConfigDict, pool: ObservationPool, moip, scenario: Scenario,
-             out: str | Path, *, progress: bool = True) -> StressResults:
-    """Steps 3-5 of :mod:`jaxintent.stress` on a given pool; writes the outputs to ``out``.
+def evaluate(config: config_dict.ConfigDict, calibration_pool: ObservationPool,
+             test_pool: ObservationPool, moip, scenario: Scenario, out: str | Path, *,
+             progress: bool = True) -> StressResults:
+    """Steps 3-5 of :mod:`jaxintent.stress` on given pools; writes the outputs to ``out``.
 
     Args:
       config: the full stress config.
-      pool: classified world episodes (:func:`build_pool`).
+      calibration_pool: classified world episodes the thresholds are chosen on.
+      test_pool: other world episodes (other voices, noise and seeds) they are scored on.
       moip: the gesture model (the robot's interaction primitives).
       scenario: the kitchen scenario.
       out: output directory (created).
       progress: progress bars on stderr.
     """
     check_config(config)
-    return _evaluate(config, pool, moip, scenario, Path(out), Timings(), progress=progress)
+    out = Path(out)
+    results = _evaluate(config, calibration_pool, test_pool, moip, scenario, out, Timings(),
+                        progress=progress)
+    _write(results, config, out)
+    return results
 
 
-def _evaluate(config, pool, moip, scenario, out: Path, timings: Timings, *, progress: bool
-              ) -> StressResults:
+def _evaluate(config, calibration_pool, test_pool, moip, scenario, out: Path,
+              timings: Timings, *, replicate: int = 0, progress: bool,
+              files: bool = True) -> StressResults:
     out.mkdir(parents=True, exist_ok=True)
     s, g = config.stress, config.gate
-    evaluation = Timings()
-    draws = draw_episodes(pool, s, int(s.episodes), int(g.max_asks) + 1,
-                          len(s.noise_levels), seeds.rng(config.seed, "stress_draws"))
+    draw = {"calibration": (calibration_pool, int(s.calibration_episodes),
+                            "stress_calibration_draws"),
+            "test": (test_pool, int(s.episodes), "stress_draws")}
+    drawn = {}
+    for split, (pool, count, stream) in draw.items():
+        drawn[split] = draw_episodes(pool, s, count, int(g.max_asks) + 1, len(s.noise_levels),
+                                     seeds.rng(config.seed, stream, replicate))
+    cal_lp, cal_mask, _ = checked_observations(drawn["calibration"])
+    calibration = Calibration(cal_lp, cal_mask, drawn["calibration"].labels)
+    draws = drawn["test"]
     log_probs, mask, nan_outputs = checked_observations(draws)
-    with evaluation.timed("gate_sweep"):
-        settings, intentions = sweep(log_probs, mask, config, fusion_params(config, scenario))
+    with timings.timed("gate_sweep"):
+        settings, intentions = sweep(log_probs, mask, config, calibration,
+                                     fusion_params(config, scenario))
     handovers = simulate_acted(config, settings, intentions, draws, mask, moip, scenario,
-                               evaluation, progress=progress)
-    rows = tuple(gate_row(st, handovers, s.ask_time) for st in settings)
-    with evaluation.timed("video"):
-        video = _video(config, handovers, out / "handovers.gif")
+                               timings, progress=progress)
+    rows = tuple(gate_row(st, handovers, s.ask_time, draws.labels, intentions)
+                 for st in settings)
+    with timings.timed("video"):
+        video = (_video(config, handovers, out / "handovers.gif") if files
+                 else {"written": False, "reason": "only the first replicate is rendered"})
     results = StressResults(
         episodes=int(s.episodes), backend=s.backend,
-        design=_design(config, pool, len(handovers.outcome.code)), settings=rows,
+        design=_design(config, test_pool, len(handovers.outcome.code)), settings=rows,
         robot=robot_summary(handovers), bad_input=bad_input(draws, handovers, nan_outputs),
         simulation=simulation_summary(config, handovers), video=video, timing_s={})
-    _write_figure(results, out / "risk_coverage.png")
-    timings.update(evaluation.seconds)
-    timings.seconds["evaluate"] = evaluation.total()
-    results = results._replace(timing_s=timings.rounded(total=True))
+    if files:
+        _write_figure(results, out / "risk_coverage.png")
+    timings.seconds["evaluate"] = timings.total()
+    return results._replace(timing_s=timings.rounded())
+
+
+def _replicate_json(replicate: int, results: StressResults) -> dict[str, Any]:
+    """What a further replicate contributes: its deployed and risk-controlled rows."""
+    return {"replicate": replicate,
+            "settings": [_row_json(r) for r in results.settings
+                         if r.kind in ("deployed", "risk", "ungated")]}
+
+
+def _risk_over_replicates(main: StressResults, replicates: list[dict[str, Any]]
+                          ) -> dict[str, Any]:
+    """Per (measure, alpha): the test risk in every replicate and how often it exceeded
+    alpha — the frequency Learn-then-Test bounds by delta."""
+    per_replicate = [[_row_json(r) for r in main.settings]] + [r["settings"]
+                                                               for r in replicates]
+    summary = {}
+    for row in (r for r in per_replicate[0] if r["kind"] == "risk"):
+        key = f"{row['measure']}@{row['risk_control']['alpha']:g}"
+        same = [next(r for r in rows if r["kind"] == "risk" and r["measure"] == row["measure"]
+                     and r["risk_control"]["alpha"] == row["risk_control"]["alpha"])
+                for rows in per_replicate]
+        alpha = row["risk_control"]["alpha"]
+        decision = [r["wrong_decision_rate"] for r in same]
+        handover = [r["wrong_handover_rate"] for r in same]
+        summary[key] = {
+            "measure": row["measure"], "alpha": alpha, "delta": row["risk_control"]["delta"],
+            "replicates": len(same),
+            "test_wrong_decision_rate": decision, "test_wrong_handover_rate": handover,
+            "coverage": [r["coverage"] for r in same],
+            "thresholds": [r["threshold"] for r in same],
+            "replicates_exceeding_alpha": {"wrong_decision": sum(v > alpha for v in decision),
+                                           "wrong_handover": sum(v > alpha for v in handover)},
+            "coverage_mean": intervals.across_seeds([r["coverage"] for r in same]).to_json(),
+            "success_rate_mean": intervals.across_seeds(
+                [r["success_rate"] for r in same]).to_json(),
+            "asks_per_episode_mean": intervals.across_seeds(
+                [r["asks_per_episode"] for r in same]).to_json()}
+    return summary
+
+
+def _write(results: StressResults, config, out: Path) -> None:
+    """``stress.json`` and ``gate.json`` (the deployed gate, ready to load)."""
+    out.mkdir(parents=True, exist_ok=True)
     (out / "stress.json").write_text(json.dumps(results.to_json(), indent=1, default=_json)
                                      + "\n")
-    return results
+    row = _row_json(results.deployed)
+    gate = {"measure": row["measure"], "threshold": row["threshold"],
+            "never_acts": row["threshold"] is None, "deploy": config.stress.deploy,
+            "max_asks": int(config.gate.max_asks), "pool_asks": bool(config.gate.pool_asks),
+            "risk_control": row["risk_control"],
+            "test": {k: row[k] for k in ("coverage", "wrong_decision_rate",
+                                         "wrong_handover_rate", "success_rate",
+                                         "asks_per_episode")}}
+    (out / "gate.json").write_text(json.dumps(gate, indent=1) + "\n")
 
 
 def _write_figure(results: StressResults, path: Path) -> Path:
@@ -144,37 +253,46 @@ def _write_figure(results: StressResults, path: Path) -> Path:
 
     rows = results.settings
     curves = {}
-    for measure in dict.fromkeys(r.measure for r in rows if r.kind == "calibrated"):
+    for measure in dict.fromkeys(r.measure for r in rows if r.kind == "coverage"):
         points = sorted((r.coverage, r.wrong_handover_risk) for r in rows
-                        if r.kind == "calibrated" and r.measure == measure)
+                        if r.kind == "coverage" and r.measure == measure)
         curves[measure] = tuple(np.asarray(v) for v in zip(*points, strict=True))
     points = []
-    for kind, marker in (("ungated", "x"), ("configured", "*")):
-        row = next(r for r in rows if r.kind == kind)
-        name = "no gate" if kind == "ungated" else f"{row.measure} >= {row.threshold:g}"
-        points.append((name, row.coverage, row.wrong_handover_risk, marker))
+    for row in rows:
+        if row.kind == "ungated":
+            points.append(("no gate", row.coverage, row.wrong_handover_risk, "x"))
+        elif row.kind == "deployed" and row.threshold is not None:
+            points.append((f"deployed: {row.measure} >= {row.threshold:.3g}", row.coverage,
+                           row.wrong_handover_risk, "*"))
     return plots.save(plots.gate_risk_coverage(curves, points), path)
 
 
 def summary(results: StressResults, out: Path | str = "") -> str:
-    """A few lines for the terminal: rates without a gate and at 90 % coverage, speed."""
-    ungated, configured = results.settings[:2]
+    """A few lines for the terminal: no gate, the deployed gate, the risk-controlled ones."""
+    ungated, deployed = results.settings[0], results.deployed
     sim = results.simulation
     total = results.timing_s.get("total", results.timing_s.get("evaluate", 0.0))
-    lines = [f"{out}: {results.episodes} episodes, {sim['handovers']} simulated handovers "
-             f"({sim['backend']}, {sim['env_steps_per_s']:,.0f} env-steps/s, "
+    lines = [f"{out}: {results.episodes} test episodes, {sim['handovers']} simulated "
+             f"handovers ({sim['backend']}, {sim['env_steps_per_s']:,.0f} env-steps/s, "
              f"{sim['wall_time_s']:.1f} s), total {total:.0f} s",
              f"  no gate:  wrong-handover rate {ungated.wrong_handover_rate:.3f}, "
              f"success rate {ungated.success_rate:.3f}",
-             f"  configured gate ({configured.measure} >= {configured.threshold}): "
-             f"coverage {configured.coverage:.3f}, wrong-handover rate "
-             f"{configured.wrong_handover_rate:.3f}, success {configured.success_rate:.3f}"]
-    for measure, row in results.at_coverage(0.9).items():
-        if row is not None:
-            lines.append(f"  {measure} >= {row.threshold:.3f} (coverage {row.coverage:.3f}): "
-                         f"wrong-handover rate {row.wrong_handover_rate:.3f} (per handover "
-                         f"{row.wrong_handover_risk:.3f}), success {row.success_rate:.3f}, "
-                         f"asks/episode {row.asks_per_episode:.2f}")
+             f"  deployed gate ({deployed.measure} >= {deployed.threshold:.7g}): coverage "
+             f"{deployed.coverage:.3f}, wrong-handover rate {deployed.wrong_handover_rate:.3f}"
+             f", success {deployed.success_rate:.3f}; written to {Path(out) / 'gate.json'}"]
+    for row in results.settings:
+        if row.kind == "risk" and row.measure == deployed.measure:
+            rc = row.risk_control
+            lines.append(f"  risk-controlled (alpha {rc['alpha']:g}, delta {rc['delta']:g}): "
+                         f"threshold {row.threshold:.7g}, test coverage {row.coverage:.3f}, "
+                         f"wrong decisions {row.wrong_decision_rate:.3f}, wrong handovers "
+                         f"{row.wrong_handover_rate:.3f}, asks/episode "
+                         f"{row.asks_per_episode:.2f}")
+    for key, r in (results.risk_control or {}).items():
+        if r["replicates"] > 1 and r["measure"] == deployed.measure:
+            lines.append(f"  {key}: test risk above alpha in "
+                         f"{r['replicates_exceeding_alpha']['wrong_decision']} of "
+                         f"{r['replicates']} replicates (delta {r['delta']:g})")
     bad = results.bad_input
     lines.append(f"  NaN states {bad['nan_states']}, invalid {bad['invalid_handovers']}, "
                  f"unreachable {bad['unreachable_handovers']}, NaN classifier outputs masked "
@@ -202,8 +320,18 @@ def _design(config, pool: ObservationPool, handovers: int) -> dict[str, Any]:
         "corrupt_fraction": float(s.corrupt_fraction),
         "unreachable_fraction": float(s.unreachable_fraction),
         "gate": {"max_asks": int(g.max_asks), "pool_asks": bool(g.pool_asks),
-                 "thresholds": "quantiles of the episodes' best confidence, one per "
-                               "coverage target (in-sample calibration)",
+                 "deploy": s.deploy,
+                 "thresholds": "chosen on calibration episodes only (drawn from a "
+                               "calibration pool of other world episodes, voices, noise "
+                               "recordings and seed streams), scored on the test episodes: "
+                               "coverage rows at quantiles of the calibration episodes' "
+                               "best confidence; risk rows by Learn-then-Test",
+                 "calibration_episodes": int(s.calibration_episodes),
+                 "risk_control": {"alphas": list(s.alphas), "delta": float(s.delta),
+                                  "method": "Learn-then-Test (Angelopoulos et al. 2021), "
+                                            "fixed-sequence testing from the strictest "
+                                            "threshold, Hoeffding-Bentkus p-values; risk = "
+                                            "P(act on a wrong intention) per episode"},
                  "entropy_threshold_sign": "confidence = -entropy (nats)"},
         "grasp": "kinematic attachment: the object within robot.grasp_radius of the tool "
                  "centre when the gripper closes is held",
@@ -212,6 +340,7 @@ def _design(config, pool: ObservationPool, handovers: int) -> dict[str, Any]:
         "simulated_handovers": handovers,
         "training": "classifiers trained once on the config's world (configs/stress.py: "
                     "the main job's training sets)",
+        "replicates": int(s.seeds),
     }
 
 

@@ -84,23 +84,30 @@ def simulate_acted(config: config_dict.ConfigDict, settings: list[Setting],
 
 
 class GateRow(NamedTuple):
-    """One gate setting's rates over all N episodes."""
+    """One gate setting's rates over all N test episodes."""
 
-    kind: str                     # "ungated", "configured" or "calibrated"
+    kind: str                     # "ungated", "deployed", "coverage" or "risk"
     measure: str | None
     coverage_target: float | None
-    threshold: float | None
+    threshold: float | None       # inf: the gate never acts
     coverage: float               # fraction of episodes acted on
-    wrong_handover_rate: float    # wrong objects handed over, per episode
+    wrong_decision_rate: float    # acted on a wrong intention, per episode (what the
+    #                               risk-controlling gate bounds), before simulation
+    wrong_handover_rate: float    # wrong objects handed over (simulated), per episode
     wrong_handover_risk: float    # wrong objects handed over, per handover
     success_rate: float
     asks_per_episode: float
     mean_interaction_time_s: float
     outcomes: dict[str, int]      # outcome name -> episodes
+    # The Learn-then-Test choice ("risk" rows, and a risk-deployed gate): the target risk
+    # alpha, delta, and the calibration episodes' risk, coverage and p-value at the
+    # threshold.
+    risk_control: dict[str, float] | None = None
 
 
-def gate_row(setting: Setting, handovers: Handovers, ask_time: float) -> GateRow:
-    """Rates of one gate setting over all N episodes."""
+def gate_row(setting: Setting, handovers: Handovers, ask_time: float, labels: np.ndarray,
+             intentions: np.ndarray) -> GateRow:
+    """Rates of one gate setting over all N episodes (labels [N], intentions [N, A + 1])."""
     pair_id, outcome = handovers.pair_id, handovers.outcome
     n = len(setting.act)
     pair = pair_id[np.arange(n), setting.asks]
@@ -109,14 +116,23 @@ def gate_row(setting: Setting, handovers: Handovers, ask_time: float) -> GateRow
     counts = {name: int(np.sum(codes == i)) for i, name in enumerate(episode_lib.OUTCOMES)}
     handed = setting.act & (codes != episode_lib.UNREACHABLE) & (codes != episode_lib.INVALID)
     motion = np.where(setting.act, outcome.motion_time[pair], 0.0)
+    wrong = setting.act & (intentions[np.arange(n), setting.asks] != labels)
+    control = setting.risk_control
     return GateRow(
         kind=setting.kind, measure=setting.measure, coverage_target=setting.coverage_target,
         threshold=setting.threshold, coverage=float(setting.act.mean()),
+        wrong_decision_rate=float(wrong.mean()),
         wrong_handover_rate=counts["wrong_object"] / n,
         wrong_handover_risk=counts["wrong_object"] / max(int(handed.sum()), 1),
         success_rate=counts["success"] / n, asks_per_episode=float(setting.asks.mean()),
         mean_interaction_time_s=float(np.mean(setting.asks * ask_time + motion)),
-        outcomes=counts)
+        outcomes=counts,
+        risk_control=None if control is None else {
+            "alpha": control.alpha, "delta": control.delta, "method": control.method,
+            "calibration_risk": control.calibration_risk,
+            "calibration_coverage": control.calibration_coverage,
+            "p_value": control.p_value, "calibration_episodes": control.num_calibration,
+            "never_acts": not np.isfinite(control.threshold)})
 
 
 def robot_summary(handovers: Handovers) -> dict[str, Any]:

@@ -20,8 +20,10 @@ def mix_noise(sentences: Sentences, noise: np.ndarray, snr_db: float,
 
     Args:
       sentences: the clean sentences.
-      noise: [B, L] int16 noise recordings (e.g. ``KeywordClips.noise``); each sentence
-        takes a random recording at a random offset, tiled if the sentence is longer.
+      noise: [B, L] int16 noise recordings of the split being degraded
+        (``jaxintent.world.evaluation_noise(config, split)``; not ``KeywordClips.noise``,
+        which the keyword spotter trained on); each sentence takes a random recording at
+        a random offset, tiled if the sentence is longer.
       snr_db: 10 log10(P_signal / P_noise), powers over the whole sentence.
       rng: the random stream.
 
@@ -72,7 +74,11 @@ def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
 def degrade_episodes(episodes: Episodes, *, noise: np.ndarray | None = None,
                      speech_snr_db: float | None = None, gaze_offset_deg: float | None = None,
                      rng: np.random.Generator) -> Episodes:
-    """Applies the chosen degradations to a set of episodes (``None`` = leave clean)."""
+    """Applies the chosen degradations to a set of episodes (``None`` = leave clean).
+
+    ``noise`` is mixed into the speech as in :func:`mix_noise`: pass the evaluation noise
+    of the episodes' own split (:func:`jaxintent.world.evaluation_noise`).
+    """
     speech, gaze = episodes.speech, episodes.gaze
     if speech_snr_db is not None:
         if noise is None:

@@ -14,20 +14,24 @@ over), so the same text with the same parameters gives different samples dependi
 what was spoken before. Each utterance is therefore spoken by a freshly loaded copy of
 the library (``dlopen`` / ``dlclose``, about 2 ms), with ``espeak_ng_SetRandSeed`` set
 from the generator's ``rng``: an utterance is a pure function of (text, voice, pitch,
-range, rate, seed), and the same ``rng`` seed gives the same bytes. Every voice in
-``default_config()`` was checked to be deterministic this way (``tests/world``).
+range, rate, seed), and the same ``rng`` seed gives the same bytes. Every voice of every
+shipped config was checked to be deterministic this way (``tests/world``).
 
-Speakers and splits: keyword speakers are ``f00 … f07`` (female voices) and
-``m00 … m07`` (male voices); the keyword spotter splits them 80/10/10 into train/dev/test
-by the hash of the id. Command sentences are spoken only by the held-out speakers
-``sf00, sf01, sm00, sm01`` (voices listed in ``sentence_*_voices``), which never say a
-keyword clip, so the multimodal test set measures generalisation to new speakers.
+Speakers and splits: keyword speakers are ``f00 …`` (female voices) and ``m00 …`` (male
+voices), ``speakers_per_gender`` of each; the keyword spotter splits them 80/10/10 into
+train/dev/test by the hash of the id. Command sentences are spoken only by held-out
+speakers, which never say a keyword clip: the test sentences by ``sf00, sf01, sm00, sm01``
+(``sentence_*_voices``), the calibration sentences by ``cf00, cf01, cm00, cm01``
+(``calibration_*_voices``), so the multimodal test set measures generalisation to speakers
+that neither the classifiers nor the fusion calibration have heard. A voice is identified
+by its eSpeak *variant* (the part after ``+``: the same variant in another accent is the
+same vocal tract): every speaker of the world has a variant of its own
+(:func:`speaker_voices`), and babble noise is spoken by variants that are no speaker's.
 """
 
 from __future__ import annotations
 
 import re
-from typing import NamedTuple
 
 import numpy as np
 from ml_collections import config_dict
@@ -36,6 +40,16 @@ from scipy import signal
 from jaxintent.data.types import SAMPLE_RATE, KeywordClips, Sentences
 from jaxintent.scenario import Scenario
 from jaxintent.world._espeak import _ESPEAK_RATE, speak
+from jaxintent.world._voices import (  # noqa: F401 -- public names re-exported here
+    HELD_OUT_SPLITS,
+    SPEAKER_VOICE_FIELDS,
+    _check_split,
+    _check_voices,
+    _speakers,
+    _Voice,
+    speaker_voices,
+    voice_variant,
+)
 
 CLIP_SAMPLES = SAMPLE_RATE  # one second
 NOISE_KINDS = ("white", "pink", "hum", "babble")
@@ -45,19 +59,24 @@ _FULL_SCALE = 32_768.0
 def default_config() -> config_dict.ConfigDict:
     """World parameters for the simulated speakers, each with the reason for its value."""
     c = config_dict.ConfigDict()
-    # Voices: eSpeak variants whose median F0 measured 175-240 Hz (female) and 90-105 Hz
-    # (male) on "tomato", spread over five English accents so that speakers differ in
-    # pronunciation as well as in voice.
+    # Voices: eSpeak variants whose median F0 on "tomato" (YIN, default pitch) measured
+    # 160-230 Hz (female) and 85-105 Hz (male), spread over five English accents so that
+    # speakers differ in pronunciation as well as in voice.
     c.female_voices = ["en-us+f1", "en-us+f2", "en-gb-x-rp+f3", "en+f4", "en-us+f5",
                        "en-gb-scotland+Andrea", "en-029+Annie", "en-us+belinda"]
     c.male_voices = ["en-us+m1", "en+m2", "en-gb-x-rp+m3", "en-us+m4", "en-gb-scotland+m5",
                      "en-us+m6", "en-029+m7", "en-us-nyc+Lee"]
-    # The world issue asks for at least 16 speakers, 8 of each gender; speaker i uses
-    # voice i (mod the list), so more speakers reuse voices with other pitch/rate/loudness.
+    # The world issue asks for at least 16 speakers, 8 of each gender. Keyword speaker i
+    # speaks with voice i: every speaker has a variant of its own, so a speaker-disjoint
+    # split of the clips is also voice-disjoint (more speakers need longer lists).
     c.speakers_per_gender = 8
-    # Held-out voices for the command sentences (never in a keyword clip).
+    # Held-out voices for the command sentences (never in a keyword clip): the test
+    # sentences' and, apart from them, the calibration sentences' (fusion weights and gate
+    # thresholds are fitted on speakers the test set does not contain either).
     c.sentence_female_voices = ["en-us+linda", "en-gb-x-rp+steph"]
     c.sentence_male_voices = ["en-us+Andy", "en+travis"]
+    c.calibration_female_voices = ["en-gb-scotland+grandma", "en-us+shelby"]
+    c.calibration_male_voices = ["en-gb-x-rp+john", "en-us+Hugo"]
     c.repetitions = 10  # per speaker and word, as the world issue asks
     # Per-speaker draws (uniform in the range). eSpeak's pitch and range are 0-100 with
     # 50 the voice's own; ±15 moves F0 by about ±20 %, within one gender's spread.
@@ -84,6 +103,8 @@ def default_config() -> config_dict.ConfigDict:
     c.noise_level_dbfs = -15.0
     c.hum_hz = 50.0  # European mains (the original study was run in Germany)
     c.babble_talkers = 6  # enough overlapping talkers to be unintelligible
+    # Babble talkers are nobody's speaker: no variant of a speaker above (steph2 differs
+    # from the test voice steph only in formant amplitudes, but is a variant of its own).
     c.babble_voices = ["en+aunty", "en+anika", "en+Marco", "en+michel", "en-us+steph2",
                        "en+antonio", "en-gb-x-gbclan+m8", "en-gb-x-gbcwmd+Alicia"]
     # Other speech for babble: no keyword may occur in it (checked against the scenario).
@@ -98,17 +119,6 @@ def default_config() -> config_dict.ConfigDict:
         "turn left after the bridge and follow the river",
     ]
     return c
-
-
-class _Voice(NamedTuple):
-    """One speaker's eSpeak voice and base prosody."""
-
-    speaker: str      # speaker id
-    voice: str        # eSpeak voice name, e.g. "en-us+f3"
-    pitch: float      # eSpeak pitch 0-100
-    pitch_range: float
-    rate: float       # words per minute
-    level_dbfs: float  # RMS of the speech
 
 
 def synthesize_keywords(scenario: Scenario, config: config_dict.ConfigDict,
@@ -133,7 +143,7 @@ def synthesize_keywords(scenario: Scenario, config: config_dict.ConfigDict,
     """
     _check_config(config, scenario)
     words = scenario.keywords + tuple(scenario.unknown_words)
-    voices = _speakers(config, rng, held_out=False)
+    voices = _speakers(config, rng, "keywords")
     audio, spoken, speakers = [], [], []
     for v in voices:
         for word in words:
@@ -148,36 +158,57 @@ def synthesize_keywords(scenario: Scenario, config: config_dict.ConfigDict,
         kind = ("white", "pink", "hum")[rng.integers(3)]
         clip += _scaled_noise(kind, CLIP_SAMPLES, _rms_db(clip[np.abs(clip) > 0]) - snr,
                               config, rng)
-    kinds = [k for k in config.noise_kinds for _ in range(config.noise_per_kind)]
-    length = int(round(config.noise_seconds * SAMPLE_RATE))
-    noise = np.stack([_scaled_noise(k, length, config.noise_level_dbfs, config, rng)
-                      for k in kinds]) if kinds else np.zeros((0, length))
+    noise, kinds = _noise_recordings(config, rng)
     return KeywordClips(audio=_to_pcm(audio), words=np.asarray(spoken),
-                        speakers=np.asarray(speakers), noise=_to_pcm(noise),
-                        noise_kinds=np.asarray(kinds, dtype=str))
+                        speakers=np.asarray(speakers), noise=noise, noise_kinds=kinds)
+
+
+def synthesize_noise(scenario: Scenario, config: config_dict.ConfigDict,
+                     rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Background-noise recordings alone, as ``synthesize_keywords`` makes its ``noise``.
+
+    ``noise_per_kind`` recordings of each of ``noise_kinds``, ``noise_seconds`` long at
+    ``noise_level_dbfs``. Called with a stream of its own (see
+    :func:`jaxintent.world.evaluation_noise`) it gives recordings apart from the training
+    ones, of the same kinds and level, for degrading evaluation episodes.
+
+    Args:
+      scenario: checks that no babble text holds a keyword.
+      config: world speech section.
+      rng: the only source of randomness.
+
+    Returns:
+      ``(noise, kinds)``: [B, L] int16 recordings and their [B] kind names.
+    """
+    _check_config(config, scenario)
+    return _noise_recordings(config, rng)
 
 
 def synthesize_sentences(scenario: Scenario, config: config_dict.ConfigDict,
-                         labels: np.ndarray, rng: np.random.Generator) -> Sentences:
-    """One command sentence per label, spoken by the held-out sentence speakers.
+                         labels: np.ndarray, rng: np.random.Generator, *,
+                         split: str = "test") -> Sentences:
+    """One command sentence per label, spoken by one split's held-out speakers.
 
     Assumptions: the template is drawn uniformly from ``scenario.templates_for(label)``
-    and the speaker uniformly from the held-out speakers (``sf00 …``, ``sm00 …``; none of
-    them says a keyword clip); a sentence is one eSpeak utterance (so the keyword is
-    coarticulated with its neighbours, unlike the isolated training words), with
-    ``sentence_pad_s`` of silence either side and a kitchen noise floor of any kind
-    (babble included) at ``sentence_snr_db``.
+    and the speaker uniformly from the split's held-out speakers (test: ``sf00 …``,
+    ``sm00 …`` from ``sentence_*_voices``; calibration: ``cf00 …``, ``cm00 …`` from
+    ``calibration_*_voices``; none of them says a keyword clip); a sentence is one eSpeak
+    utterance (so the keyword is coarticulated with its neighbours, unlike the isolated
+    training words), with ``sentence_pad_s`` of silence either side and a kitchen noise
+    floor of any kind (babble included) at ``sentence_snr_db``.
 
     Args:
       scenario: supplies keywords and templates.
       config: world speech section.
       labels: [E] intention indices.
       rng: the only source of randomness.
+      split: whose voices speak: ``"test"`` or ``"calibration"`` (``HELD_OUT_SPLITS``).
 
     Returns:
       ``Sentences`` with one int16 16 kHz waveform per label (lengths differ).
     """
     _check_config(config, scenario)
+    _check_split(split)
     labels = np.asarray(labels)
     if labels.ndim != 1 or not np.issubdtype(labels.dtype, np.integer):
         raise ValueError(f"labels must be a 1-D integer array, got {labels.dtype} "
@@ -185,7 +216,7 @@ def synthesize_sentences(scenario: Scenario, config: config_dict.ConfigDict,
     if labels.size and (labels.min() < 0 or labels.max() >= scenario.num_intentions):
         raise ValueError(f"labels must lie in [0, {scenario.num_intentions}), got "
                          f"[{labels.min()}, {labels.max()}]")
-    voices = _speakers(config, rng, held_out=True)
+    voices = _speakers(config, rng, split)
     audio, texts, speakers = [], [], []
     for label in labels:
         templates = scenario.templates_for(int(label))
@@ -206,27 +237,6 @@ def synthesize_sentences(scenario: Scenario, config: config_dict.ConfigDict,
                      speakers=np.asarray(speakers, dtype=str))
 
 
-# --- speakers --------------------------------------------------------------------------
-
-
-def _speakers(config, rng, *, held_out: bool) -> list[_Voice]:
-    """The keyword speakers (``f00``, ``m00`` …) or the held-out ones (``sf00`` …)."""
-    if held_out:
-        groups = (("sf", config.sentence_female_voices, len(config.sentence_female_voices)),
-                  ("sm", config.sentence_male_voices, len(config.sentence_male_voices)))
-    else:
-        groups = (("f", config.female_voices, config.speakers_per_gender),
-                  ("m", config.male_voices, config.speakers_per_gender))
-    speakers = []
-    for prefix, names, count in groups:
-        for i in range(count):
-            speakers.append(_Voice(
-                speaker=f"{prefix}{i:02d}", voice=names[i % len(names)],
-                pitch=rng.uniform(*config.pitch), pitch_range=rng.uniform(*config.pitch_range),
-                rate=rng.uniform(*config.rate_wpm), level_dbfs=rng.uniform(*config.level_dbfs)))
-    return speakers
-
-
 def _speak_jittered(text: str, v: _Voice, config, rng) -> np.ndarray:
     """One utterance of ``v`` at 16 kHz (float, trimmed), with prosody and level jitter."""
     pitch = v.pitch + rng.uniform(-1, 1) * config.pitch_jitter
@@ -244,16 +254,12 @@ def _check_config(config, scenario: Scenario) -> None:
     if unknown:
         raise ValueError(f"world speech config: noise_kinds {unknown} are not known; "
                          f"choose from {list(NOISE_KINDS)}")
-    for field in ("female_voices", "male_voices", "sentence_female_voices",
-                  "sentence_male_voices"):
-        if not config[field]:
-            raise ValueError(f"world speech config: {field} must name at least one voice")
-    if config.repetitions < 1 or config.speakers_per_gender < 1:
-        raise ValueError("world speech config: repetitions and speakers_per_gender must "
-                         "be ≥ 1")
+    if config.repetitions < 1:
+        raise ValueError("world speech config: repetitions must be ≥ 1")
     if config.noise_seconds * SAMPLE_RATE < CLIP_SAMPLES:
         raise ValueError("world speech config: noise_seconds must be ≥ 1 (a noise "
                          "recording must hold one clip)")
+    _check_voices(config)
     keywords = {k.lower() for k in scenario.keywords}
     for text in config.babble_texts:
         spoken = set(re.findall(r"[a-z']+", text.lower()))
@@ -288,6 +294,15 @@ def _fit_to_clip(x: np.ndarray) -> np.ndarray:
 
 def _to_pcm(x: np.ndarray) -> np.ndarray:
     return np.clip(np.round(x * _FULL_SCALE), -32768, 32767).astype(np.int16)
+
+
+def _noise_recordings(config, rng) -> tuple[np.ndarray, np.ndarray]:
+    """[B, L] int16 background-noise recordings and their [B] kinds."""
+    kinds = [k for k in config.noise_kinds for _ in range(config.noise_per_kind)]
+    length = int(round(config.noise_seconds * SAMPLE_RATE))
+    noise = np.stack([_scaled_noise(k, length, config.noise_level_dbfs, config, rng)
+                      for k in kinds]) if kinds else np.zeros((0, length))
+    return _to_pcm(noise), np.asarray(kinds, dtype=str)
 
 
 def _scaled_noise(kind: str, n: int, level_dbfs: float, config, rng) -> np.ndarray:

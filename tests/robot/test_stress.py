@@ -21,8 +21,23 @@ PER_INTENTION, LEVELS = 3, 2
 def pool(world):
     """A small pool: real gesture predictions on simulated reaches (two end-point spreads)
     and a synthetic second modality that names the true intention 70 % of the time."""
+    return _pool(world, np.random.default_rng(5))
+
+
+@pytest.fixture(scope="module")
+def calibration_pool(world):
+    """Another pool of the same kind, from another stream: the thresholds' data."""
+    return _pool(world, np.random.default_rng(6))
+
+
+def _calibration(pool, config, count, seed):
+    draws = draw_episodes(pool, config.stress, count, 3, LEVELS, np.random.default_rng(seed))
+    lp, mask, _ = checked_observations(draws)
+    return stress.Calibration(lp, mask, draws.labels)
+
+
+def _pool(world, rng):
     k = world.scenario.num_intentions
-    rng = np.random.default_rng(5)
     parts = []
     for level, spread in enumerate((0.02, 0.04)):
         labels = np.repeat(np.arange(k), PER_INTENTION)
@@ -94,21 +109,44 @@ def test_the_sweep_fuses_with_a_parameter_file(world, pool, tmp_path):
     params = stress.fusion_params(config, world.scenario)
     draws = draw_episodes(pool, config.stress, 40, 3, LEVELS, np.random.default_rng(3))
     lp, mask, _ = checked_observations(draws)
-    settings, intentions = stress.sweep(lp, mask, config, params)
-    no_speech = mask.copy()
-    no_speech[..., 0] = False
-    expected, expected_intentions = stress.sweep(lp, no_speech, config)
+    calibration = _calibration(pool, config, 40, 4)
+    settings, intentions = stress.sweep(lp, mask, config, calibration, params)
+    no_speech, cal_no_speech = mask.copy(), calibration.mask.copy()
+    no_speech[..., 0] = cal_no_speech[..., 0] = False
+    expected, expected_intentions = stress.sweep(
+        lp, no_speech, config, calibration._replace(mask=cal_no_speech))
     np.testing.assert_array_equal(intentions, expected_intentions)
     for got, want in zip(settings, expected, strict=True):
         np.testing.assert_array_equal(got.act, want.act)
         np.testing.assert_array_equal(got.asks, want.asks)
 
 
-def test_the_evaluation_end_to_end(world, pool, tmp_path):
+def test_thresholds_come_from_the_calibration_episodes_only(world, pool, calibration_pool):
+    config = _config(world, alphas=(0.05, 0.2), coverages=(1.0, 0.8))
+    calibration = _calibration(calibration_pool, config, 200, 7)
+    draws = draw_episodes(pool, config.stress, 100, 3, LEVELS, np.random.default_rng(8))
+    lp, mask, _ = checked_observations(draws)
+    settings, _ = stress.sweep(lp, mask, config, calibration)
+    # Other test observations (as if the test labels had been shuffled): same thresholds.
+    shuffled = np.random.default_rng(9).permutation(len(lp))
+    again, _ = stress.sweep(lp[shuffled], mask[shuffled], config, calibration)
+    assert [s.threshold for s in settings] == [s.threshold for s in again]
+    # Other calibration labels: other risk-controlled thresholds.
+    relabelled = calibration._replace(labels=np.roll(calibration.labels, 1))
+    other, _ = stress.sweep(lp, mask, config, relabelled)
+    risk = [i for i, s in enumerate(settings) if s.kind == "risk"]
+    assert risk and any(settings[i].threshold != other[i].threshold for i in risk)
+    for i in risk:
+        rc = settings[i].risk_control
+        assert rc.calibration_risk <= rc.alpha and rc.num_calibration == 200
+
+
+def test_the_evaluation_end_to_end(world, pool, calibration_pool, tmp_path):
     config = _config(world, episodes=60, coverages=(1.0, 0.9, 0.6), unreachable_fraction=0.1,
-                     corrupt_fraction=0.05, video_episodes=1)
-    results = stress.evaluate(config, pool, world.moip, world.scenario, tmp_path,
-                              progress=False)
+                     corrupt_fraction=0.05, video_episodes=1, calibration_episodes=300,
+                     alphas=(0.2,))
+    results = stress.evaluate(config, calibration_pool, pool, world.moip, world.scenario,
+                              tmp_path, progress=False)
     written = json.loads((tmp_path / "stress.json").read_text())
     assert written == json.loads(json.dumps(results.to_json()))
     assert set(written["at_coverage_0.9"]) == set(config.stress.measures)
@@ -116,15 +154,21 @@ def test_the_evaluation_end_to_end(world, pool, tmp_path):
     video = results.video
     assert video["written"] == (tmp_path / "handovers.gif").exists(), video
     rows = [r._asdict() for r in results.settings]
-    assert [r["kind"] for r in rows[:2]] == ["ungated", "configured"]
+    assert [r["kind"] for r in rows[:2]] == ["ungated", "deployed"]
+    per_measure = len(config.stress.coverages) + len(config.stress.alphas)
     assert [r["measure"] for r in rows[2:]] == [
-        m for m in config.stress.measures for _ in config.stress.coverages]
+        m for m in config.stress.measures for _ in range(per_measure)]
     assert rows[1]["measure"] == config.gate.measure
     assert rows[1]["threshold"] == pytest.approx(config.gate.threshold)
+    gate_file = json.loads((tmp_path / "gate.json").read_text())
+    assert gate_file["threshold"] == pytest.approx(config.gate.threshold)
     for row in rows:
+        assert row["wrong_handover_rate"] <= row["wrong_decision_rate"] + 1e-9
         assert sum(row["outcomes"].values()) == 60
         if row["coverage_target"] is not None:
-            assert row["coverage"] >= row["coverage_target"] - 1e-9
+            # Chosen on 300 calibration episodes, measured on 60 others: close, not exact
+            # (and above the target where confidences saturate at 1 and tie).
+            assert row["coverage"] >= row["coverage_target"] - 0.15, row
     ungated = rows[0]
     assert ungated["coverage"] == 1.0 and ungated["asks_per_episode"] == 0.0
     assert ungated["outcomes"]["success"] > 30
@@ -136,6 +180,21 @@ def test_the_evaluation_end_to_end(world, pool, tmp_path):
     assert sim["env_steps"] == sim["handovers"] * sim["steps_per_handover"]
     assert results.robot["joint_limit_violation_episodes"] == 0
     assert "stress.json" not in stress.summary(results) and "no gate" in stress.summary(results)
+
+
+def test_a_risk_controlled_gate_is_deployed_and_written(world, pool, calibration_pool,
+                                                        tmp_path):
+    config = _config(world, episodes=40, coverages=(1.0,), calibration_episodes=300,
+                     alphas=(0.2,), deploy="risk", alpha=0.2, video_episodes=0)
+    results = stress.evaluate(config, calibration_pool, pool, world.moip, world.scenario,
+                              tmp_path, progress=False)
+    deployed = results.deployed
+    risk_row = next(r for r in results.settings if r.kind == "risk"
+                    and r.measure == config.gate.measure)
+    assert deployed.threshold == risk_row.threshold
+    gate_file = json.loads((tmp_path / "gate.json").read_text())
+    assert gate_file["deploy"] == "risk" and gate_file["risk_control"]["alpha"] == 0.2
+    assert gate_file["risk_control"]["calibration_risk"] <= 0.2
 
 
 def test_the_command_reports_configuration_errors(capsys, monkeypatch):

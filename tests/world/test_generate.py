@@ -38,8 +38,15 @@ def test_the_test_set_has_90_episodes_with_all_four_modalities(datasets):
     assert len(episodes.gesture.human) == 90 and episodes.gesture.robot is None
     assert episodes.gaze.directions.shape[0] == 90
     assert episodes.objects.positions.shape[0] == 90
-    # Sentences come from voices never used for keyword training.
+    # Sentences come from voices never used for keyword training, and calibration
+    # sentences from other voices than test sentences; the saved provenance names them.
+    calibration = set(dataset.calibration.speech.speakers)
     assert not set(episodes.speech.speakers) & set(dataset.keywords.speakers)
+    assert not calibration & (set(episodes.speech.speakers) | set(dataset.keywords.speakers))
+    voices = dataset.provenance["voices"]
+    assert set(dataset.keywords.speakers) | calibration | set(episodes.speech.speakers) \
+        <= set(voices)
+    assert len(set(voices.values())) == len(voices)
 
 
 def test_same_seed_gives_identical_files_and_another_seed_different_ones(datasets):

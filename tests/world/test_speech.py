@@ -4,6 +4,7 @@ import librosa
 import numpy as np
 import pytest
 
+from jaxintent.config import available_configs, load_config
 from jaxintent.configs import kitchen
 from jaxintent.data.types import SAMPLE_RATE
 from jaxintent.scenario import Scenario
@@ -71,11 +72,17 @@ def test_same_seed_same_bytes_other_seed_differs(scenario, config, clips):
     assert not np.array_equal(other.audio, clips.audio)
 
 
-@pytest.mark.parametrize("voice", sorted(set(
-    world_speech.default_config().female_voices + world_speech.default_config().male_voices
-    + world_speech.default_config().sentence_female_voices
-    + world_speech.default_config().sentence_male_voices
-    + world_speech.default_config().babble_voices)))
+def _configured_voices() -> list[str]:
+    """Every voice of every shipped config: speakers of all splits and babble talkers."""
+    voices = set()
+    for name in available_configs():
+        speech = load_config(name).world.speech
+        for field in (*world_speech.SPEAKER_VOICE_FIELDS, "babble_voices"):
+            voices.update(speech[field])
+    return sorted(voices)
+
+
+@pytest.mark.parametrize("voice", _configured_voices())
 def test_espeak_is_deterministic_whatever_was_said_before(voice):
     first = world_speech.speak("tomato", voice, seed=3)
     world_speech.speak("could you hand me the towel", "en+Alicia", pitch=80, seed=4)
@@ -94,6 +101,55 @@ def test_sentences_hold_their_keyword(scenario, config):
         assert scenario.intentions[label].keyword in text.split()
     held_out = {"sf00", "sf01", "sm00", "sm01"}
     assert set(sentences.speakers) <= held_out
+
+
+def test_calibration_sentences_come_from_the_calibration_voices(scenario, config):
+    labels = np.arange(9, dtype=np.int32)
+    calibration = world_speech.synthesize_sentences(scenario, config, labels,
+                                                    np.random.default_rng(2),
+                                                    split="calibration")
+    assert set(calibration.speakers) <= {"cf00", "cf01", "cm00", "cm01"}
+    test = world_speech.synthesize_sentences(scenario, config, labels,
+                                             np.random.default_rng(2))
+    assert not set(calibration.speakers) & set(test.speakers)
+    assert not any(np.array_equal(a, b) for a, b in zip(calibration.audio, test.audio,
+                                                        strict=True))
+    with pytest.raises(ValueError, match="split"):
+        world_speech.synthesize_sentences(scenario, config, labels,
+                                          np.random.default_rng(2), split="train")
+
+
+def test_speaker_voices_give_every_speaker_a_variant_of_its_own():
+    c = world_speech.default_config()
+    voices = world_speech.speaker_voices(c)
+    assert len(voices) == 2 * c.speakers_per_gender + 8
+    assert voices["f03"] == c.female_voices[3] and voices["sm01"] == c.sentence_male_voices[1]
+    assert voices["cf00"] == c.calibration_female_voices[0]
+    variants = [world_speech.voice_variant(v) for v in voices.values()]
+    assert len(set(variants)) == len(variants)
+    assert world_speech.voice_variant("en-gb-x-rp+Andy") == "andy"
+    assert world_speech.voice_variant("en-us") == ""
+
+
+@pytest.mark.parametrize(("field", "value", "match"), [
+    ("speakers_per_gender", 9, "speakers_per_gender = 9 exceeds the 8 voices of female_voices"),
+    ("male_voices", ["en-us+m1", "en-us+m2"], "male_voices"),  # only 2 for 8 speakers
+    ("calibration_male_voices", ["en+john", "en-us+Andy"], "calibration_male_voices.*Andy"),
+    ("calibration_female_voices", ["en-gb+F1", "en+shelby"], "calibration_female_voices"),
+    ("sentence_female_voices", ["en-us+linda", "en-us+linda"], "sentence_female_voices"),
+    ("babble_voices", ["en+aunty", "en-us+f2"], "babble_voices.*f2"),
+    ("calibration_female_voices", [], "calibration_female_voices"),
+])
+def test_shared_or_missing_voices_are_errors(scenario, field, value, match):
+    bad = world_speech.default_config()
+    bad[field] = value
+    for call in (lambda: world_speech.synthesize_keywords(scenario, bad,
+                                                          np.random.default_rng(0)),
+                 lambda: world_speech.synthesize_sentences(scenario, bad, np.array([0]),
+                                                           np.random.default_rng(0)),
+                 lambda: world_speech.speaker_voices(bad)):
+        with pytest.raises(ValueError, match=match):
+            call()
 
 
 def test_bad_config_and_labels_are_errors(scenario, config):

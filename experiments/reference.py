@@ -1,0 +1,202 @@
+"""The reference results committed in ``results/reference/``, and the README rendered from them.
+
+    python experiments/reference.py collect --reproduce RUN --seeds RUNS --stress RUN \\
+        --command-reproduce "..." --command-seeds "..." --command-stress "..."
+    python experiments/reference.py readme --write   # README's results between its markers
+    python experiments/reference.py readme --check   # exit 1 if the README is stale
+
+``collect`` copies one default run (``results.json``, ``report.md``, figures), the
+multi-seed summary (``summary.json``, ``summary.md``) and one stress test (``stress.json``,
+``gate.json``, figures) into ``results/reference/`` with ``provenance.json``: the command,
+the commit, the machine and the wall time of each. Every number the README reports about
+the simulated kitchen is rendered from these files, so it can be checked against them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+REFERENCE = ROOT / "results" / "reference"
+README = ROOT / "README.md"
+START, END = "<!-- reference results: start -->", "<!-- reference results: end -->"
+PARTS = {
+    "reproduce": ("default", ["results.json", "report.md", "*.png"]),
+    "seeds": ("default-seeds", ["summary.json", "summary.md"]),
+    "stress": ("stress", ["stress.json", "gate.json", "*.png", "*.gif"]),
+}
+TIMING = {"reproduce": "results.json", "seeds": "summary.json", "stress": "stress.json"}
+
+
+def collect(runs: dict[str, Path], commands: dict[str, str], out: Path = REFERENCE) -> None:
+    """Copies the chosen files of each run into ``out`` and writes ``provenance.json``."""
+    provenance = {}
+    for part, run in runs.items():
+        folder, patterns = PARTS[part]
+        target = out / folder
+        if target.exists():
+            shutil.rmtree(target)
+        target.mkdir(parents=True)
+        for pattern in patterns:
+            for path in sorted(Path(run).glob(pattern)):
+                shutil.copy2(path, target / path.name)
+        record = json.loads((target / TIMING[part]).read_text())
+        provenance[part] = {
+            "folder": folder, "command": commands[part], "commit": _commit(),
+            "collected": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+            "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
+                        "python": platform.python_version()},
+            "wall_time_s": record.get("timing_s", {}).get("total")}
+    path = out / "provenance.json"
+    old = json.loads(path.read_text()) if path.exists() else {}
+    path.write_text(json.dumps({**old, **provenance}, indent=1) + "\n")
+
+
+def _commit() -> str:
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True,
+                              text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "jaxintent", "configs"],
+                               cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + (" (with uncommitted changes to jaxintent/ or configs/)" if dirty else "")
+
+
+def _iv(d, digits=3) -> str:
+    return f"{d['estimate']:.{digits}f} [{d['low']:.{digits}f}, {d['high']:.{digits}f}]"
+
+
+def render(reference: Path = REFERENCE) -> str:
+    """The README's reference-results section, from the committed files."""
+    prov = json.loads((reference / "provenance.json").read_text())
+    run = json.loads((reference / "default" / "results.json").read_text())
+    seeds = json.loads((reference / "default-seeds" / "summary.json").read_text())
+    stress = json.loads((reference / "stress" / "stress.json").read_text())
+    paper = {("speech",): 0.63, ("gesture",): 0.86, ("gaze",): 0.59, ("objects",): 0.79,
+             ("speech", "gesture", "gaze", "objects"): 0.94}
+    lines = [
+        "Rendered by `python experiments/reference.py readme --write` from the files in "
+        "`results/reference/` (commands, commit and machine in its `provenance.json`).",
+        "",
+        f"**One default run** (`{prov['reproduce']['command']}`, seed "
+        f"{run['config']['seed']}, {len(run['labels'])} test episodes, "
+        f"{prov['reproduce']['wall_time_s']:.0f} s on {prov['reproduce']['machine']['cpus']} "
+        f"CPU cores; `results/reference/default/report.md`), beside the mean over "
+        f"**{len(seeds['seeds'])} seeds** (`{prov['seeds']['command']}`: each seed "
+        "regenerates the world, retrains and retests; 95 % intervals: bootstrap over the "
+        "run's test episodes, Student t across seeds):",
+        "",
+        "| subset | accuracy, seed 0 [bootstrap] | accuracy over seeds | paper | mean entropy "
+        "(nats), seeds | ECE, seeds |",
+        "| --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for one, many in zip(run["subsets"], seeds["subsets"], strict=True):
+        reported = paper.get(tuple(one["modalities"]))
+        lines.append(f"| {' + '.join(one['modalities'])} | "
+                     f"{_iv(one['intervals']['accuracy'])} | {_iv(many['accuracy'])} | "
+                     f"{'' if reported is None else f'{reported:.2f}'} | "
+                     f"{_iv(many['entropy_mean'])} | {_iv(many['ece'])} |")
+    claims = seeds["claims"]
+    beat = claims["combinations_more_accurate_than_every_single"]
+    lines += ["", "The paper's claims over the seeds: " + "; ".join(
+        f"{name.replace('_', ' ')} in {k} of {claims['seeds']}"
+        for name, k in claims["seeds_where_it_holds"].items())
+        + f"; combinations more accurate than every single classifier: {beat['per_seed']} "
+          f"of {beat['of']} (paper: {beat['paper']}).", ""]
+    lines += ["Fixed against learned fusion over the seeds (relative NLL change against the "
+              "IOP; in brackets the interval across seeds; *seeds* counts the seeds whose own "
+              "paired bootstrap interval excludes zero):", "",
+              "| condition | IOP NLL | weighted NLL | weighted vs IOP | seeds | Dirichlet vs IOP "
+              "| seeds |", "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for condition, methods in seeds["fusion_methods"].items():
+        w, d = methods["weighted"]["nll_relative_vs_iop"], methods["dirichlet"][
+            "nll_relative_vs_iop"]
+        lines.append(f"| {condition} | {_iv(methods['iop']['nll'])} | "
+                     f"{_iv(methods['weighted']['nll'])} | {_iv(w)} | "
+                     f"{w['seeds_whose_interval_excludes_zero']} | {_iv(d)} | "
+                     f"{d['seeds_whose_interval_excludes_zero']} |")
+    lines += ["", *_stress_lines(stress, prov["stress"])]
+    return "\n".join(lines)
+
+
+def _stress_lines(stress, prov) -> list[str]:
+    rows = stress["settings"]
+    ungated = rows[0]
+    deployed = next(r for r in rows if r["kind"] == "deployed")
+    lines = [
+        f"**Stress test** (`{prov['command']}`, {prov['wall_time_s']:.0f} s): "
+        f"{stress['episodes']} test episodes per replicate, thresholds chosen on "
+        f"{stress['design']['gate']['calibration_episodes']} calibration episodes of a "
+        "separate pool (other world episodes, voices, noise recordings and seeds). Without a "
+        f"gate {ungated['wrong_handover_rate']:.1%} of episodes end in a wrong handover "
+        f"({ungated['success_rate']:.1%} succeed). The deployed gate "
+        f"({deployed['measure']} ≥ {deployed['threshold']:.7g}, Learn-then-Test at "
+        f"α = {deployed['risk_control']['alpha']:g}, δ = {deployed['risk_control']['delta']:g})"
+        f" keeps {deployed['coverage']:.1%} coverage with "
+        f"{deployed['wrong_decision_rate']:.2%} wrong decisions and "
+        f"{deployed['wrong_handover_rate']:.2%} wrong handovers per episode, "
+        f"{deployed['success_rate']:.1%} success, {deployed['asks_per_episode']:.2f} asks per "
+        "episode.", "",
+        "| measure | α | threshold (replicate 0) | test coverage, mean [t] | wrong decisions per "
+        "replicate | replicates with risk > α | success, mean |",
+        "| --- | ---: | ---: | ---: | --- | ---: | ---: |"]
+    for r in (stress.get("risk_control") or {}).values():
+        thresholds = r["thresholds"][0]
+        lines.append(
+            f"| {r['measure']} | {r['alpha']:g} | "
+            f"{'never acts' if thresholds is None else f'{thresholds:.7g}'} | "
+            f"{_iv(r['coverage_mean'])} | "
+            + ", ".join(f"{v:.3f}" for v in r["test_wrong_decision_rate"])
+            + f" | {r['replicates_exceeding_alpha']['wrong_decision']} of {r['replicates']} | "
+              f"{_iv(r['success_rate_mean'])} |")
+    return lines
+
+
+def _replace(readme: str, body: str) -> str:
+    if START not in readme or END not in readme:
+        raise SystemExit(f"{README}: markers {START} ... {END} not found")
+    head, rest = readme.split(START, 1)
+    _, tail = rest.split(END, 1)
+    return f"{head}{START}\n{body}\n{END}{tail}"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="action", required=True)
+    c = sub.add_parser("collect", help="copy runs into results/reference/")
+    for part in PARTS:
+        c.add_argument(f"--{part}", type=Path, help=f"the {part} run folder")
+        c.add_argument(f"--command-{part}", default="", help=f"the command of the {part} run")
+    r = sub.add_parser("readme", help="render the README's results section")
+    group = r.add_mutually_exclusive_group(required=True)
+    group.add_argument("--write", action="store_true")
+    group.add_argument("--check", action="store_true")
+    args = p.parse_args(argv)
+    if args.action == "collect":
+        runs = {part: getattr(args, part) for part in PARTS if getattr(args, part)}
+        commands = {part: getattr(args, f"command_{part}") for part in runs}
+        collect(runs, commands)
+        return 0
+    text = README.read_text()
+    new = _replace(text, render())
+    if args.write:
+        README.write_text(new)
+        return 0
+    if new != text:
+        print("README.md's reference results are stale: run "
+              "`python experiments/reference.py readme --write`", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
