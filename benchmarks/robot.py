@@ -6,20 +6,30 @@ conditioned on the person's wrist): MJX evaluates the reference and the step mon
 inside its scan; the MuJoCo C rollout gets the references as open-loop controls and its
 states are monitored afterwards (both included in its time). Reported per backend and
 batch: steps per episode, wall time, env-steps/s (batch x steps / wall time,
-compilation excluded), and the ratio of the best MJX rate to the best rollout rate of
-the same run. ``--full`` also times 100,000 whole handover episodes (planning and MJX
-simulation, compilation reported apart) on the accelerator.
+compilation excluded, reported apart for MJX), and the ratio of each MJX rate to the best
+rollout rate of the same run (the physics alone: the peer's most favourable figure).
+
+MJX sweeps its batches from the smallest and stops at the first that runs out of memory,
+fails, or is predicted (its predecessor's compile time plus its simulations scaled by
+the batch) to end past the sweep's time budget; the stop and its reason are recorded
+(``mjx_stopped``). ``--full`` also times 100,000 whole handover episodes on the
+accelerator, split into generating the inputs, planning, compilation (planning's and
+the simulation's, from JAX's compile events), simulation and the rest (transfers).
 
     python benchmarks/robot.py --quick   # this machine: rollout on all cores, MJX on CPU tiny
-    python benchmarks/robot.py --full    # a GPU: MJX at 8k and 100k against rollout
+    python benchmarks/robot.py --full    # a GPU: MJX at 1k ... 64k, rollout at 1k and 4k,
+                                         # then 100k handovers
+    python benchmarks/robot.py --quick --rollout-batches 4 --mjx-batches 4 8 --handovers 32
 """
 
 from __future__ import annotations
 
 import functools
+import json
 import os
 import sys
 import time
+import traceback
 
 from jaxintent.robot.backends import use_fast_cpu_xla
 
@@ -38,11 +48,40 @@ from jaxintent.scenario import Scenario  # noqa: E402
 from jaxintent.world import reaching  # noqa: E402
 
 SIZES = {
-    "quick": {"rollout": [4, 64, 4096], "mjx": [16], "handovers": 0},
+    "quick": {"rollout": [4, 64, 4096], "mjx": [16], "handovers": 0, "mjx_budget_s": 120.0},
     # One GPU call of a few minutes: each MJX batch shape compiles once (tens of seconds).
-    "full": {"rollout": [1024], "mjx": [8192], "handovers": 100_000},
+    "full": {"rollout": [1024, 4096], "mjx": [1024, 4096, 16384, 65536], "handovers": 100_000,
+             "mjx_budget_s": 210.0},
 }
 REACHES_PER_INTENTION = 8  # distinct planned episodes, tiled to each batch
+
+
+class CompileClock:
+    """Seconds JAX spent tracing, lowering and compiling, from its monitoring events."""
+
+    def __init__(self):
+        self.seconds = 0.0
+        jax.monitoring.register_event_duration_secs_listener(self._listen)
+
+    def _listen(self, event: str, duration: float, **_):
+        if event.startswith("/jax/core/compile/"):
+            self.seconds += duration
+
+
+class Result:
+    """One result file, rewritten at each checkpoint, so that a run stopped at its time
+    limit still leaves what it measured."""
+
+    def __init__(self, out):
+        self.out, self.path = out, None
+
+    def save(self, name: str, payload: dict) -> None:
+        if self.path is None:  # the name never changes once written: rows only grow
+            self.path = _common.write(name, payload, self.out)
+            return
+        record = json.loads(self.path.read_text())
+        record.update(payload)
+        self.path.write_text(json.dumps(record, indent=2, default=float) + "\n")
 
 
 def _tile(plans, batch):
@@ -50,9 +89,33 @@ def _tile(plans, batch):
     return jax.tree.map(lambda x: np.asarray(x)[index], plans)
 
 
+def _error(e: BaseException) -> str:
+    traceback.print_exception(e)  # into the log
+    text = f"{type(e).__name__}: {e}".strip()
+    return text if len(text) <= 1500 else text[:1500] + " …"
+
+
+def _out_of_memory(e: BaseException) -> bool:
+    text = str(e)
+    return any(s in text for s in ("RESOURCE_EXHAUSTED", "Out of memory", "out of memory",
+                                   "OOM"))
+
+
 def main():
-    args = _common.parser(__doc__).parse_args()
-    sizes = SIZES[args.preset]
+    p = _common.parser(__doc__)
+    p.add_argument("--mjx-batches", type=int, nargs="+", help="override the preset's")
+    p.add_argument("--rollout-batches", type=int, nargs="+", help="override the preset's")
+    p.add_argument("--handovers", type=int, help="override the preset's (0: none)")
+    p.add_argument("--mjx-budget", type=float, help="seconds for the MJX sweep")
+    args = p.parse_args()
+    sizes = dict(SIZES[args.preset])
+    for key, value in (("mjx", args.mjx_batches), ("rollout", args.rollout_batches),
+                       ("handovers", args.handovers), ("mjx_budget_s", args.mjx_budget)):
+        if value is not None:
+            sizes[key] = value
+    sizes["mjx"], sizes["rollout"] = sorted(sizes["mjx"]), sorted(sizes["rollout"])
+    clock = CompileClock()
+    t_start = time.perf_counter()
     scenario = Scenario.from_dict(kitchen.get_scenario().to_dict())
     world, robot = reaching.default_config(), episode.default_config()
     rng = np.random.default_rng(0)
@@ -68,9 +131,18 @@ def main():
     plans = jax.tree.map(np.asarray, episode.plan_handovers(controller, labels, ends, hands))
     steps = episode.num_steps(plans, float(scene.model.opt.timestep), robot.step_block)
     cores = os.cpu_count()
+    devices = jax.devices()
+    kind = devices[0].device_kind
+    print(f"jax {jax.__version__} on {len(devices)}x {kind} ({jax.default_backend()}); "
+          f"{cores} CPU cores; setup {time.perf_counter() - t_start:.0f} s", flush=True)
+    payload = {"preset": args.preset, "sizes": sizes, "steps_per_episode": steps,
+               "timestep_s": float(scene.model.opt.timestep),
+               "jax_backend": jax.default_backend(), "jax_devices": [str(d) for d in devices],
+               "gpu_name": kind if jax.default_backend() == "gpu" else None,
+               "cpu_count": cores, "argv": sys.argv[1:], "failed": []}
     rows = []
 
-    def record(backend, device, batch, sims, threads=None):
+    def record(backend, device, batch, sims, threads=None, **extra):
         # Median over the timed runs; the first of each size (warm-up: compilation of the
         # references and monitor, first allocations) is dropped.
         wall = float(np.median([s.wall_time for s in sims[1:]]))
@@ -78,46 +150,126 @@ def main():
         rows.append({"backend": backend, "device": device, "batch": batch, "steps": steps,
                      "wall_s": wall, "physics_s": physics,
                      "env_steps_per_s": batch * steps / wall,
-                     "physics_env_steps_per_s": batch * steps / physics, "threads": threads})
+                     "physics_env_steps_per_s": batch * steps / physics, "threads": threads,
+                     **extra})
         print(f"{backend:>8} {device:>28} {batch:>7} {steps:>6} {wall:>9.3f} "
               f"{batch * steps / wall:>14,.0f} {batch * steps / physics:>14,.0f}", flush=True)
+        return rows[-1]
 
     print(f"{'backend':>8} {'device':>28} {'batch':>7} {'steps':>6} {'wall s':>9} "
           f"{'env-steps/s':>14} {'physics only':>14}")
+    # MuJoCo C first: it is the reference MJX is checked against, and cannot run out of
+    # accelerator memory.
     c_backend = MujocoBackend(scene, nthread=cores, chunk_size=max(sizes["rollout"]))
     reference = c_backend.simulate(controller, plans, steps)
-    mjx_backend = MjxBackend(scene)
-    device = jax.devices()[0].device_kind
-    for batch in sizes["mjx"]:
-        batched = _tile(plans, batch)
-        sims = [mjx_backend.simulate(controller, batched, steps) for _ in range(2)]
-        record("mjx", f"{len(jax.devices())}x {device}", batch, sims)
-        if batch == sizes["mjx"][0]:
-            agreement = _agreement(controller, plans, labels, reference, sims[-1])
     for batch in sizes["rollout"]:
-        batched = _tile(plans, batch)
-        sims = [c_backend.simulate(controller, batched, steps) for _ in range(3)]
-        record("rollout", f"{cores} CPU threads", batch, sims, cores)
+        try:
+            batched = _tile(plans, batch)
+            sims = [c_backend.simulate(controller, batched, steps) for _ in range(3)]
+            record("rollout", f"{cores} CPU threads", batch, sims, cores)
+        except Exception as e:  # noqa: BLE001 -- recorded; the run goes on
+            payload["failed"].append({"backend": "rollout", "batch": batch,
+                                      "error": _error(e)})
     c_backend.close()
+    rollout = {r["batch"]: r["physics_env_steps_per_s"] for r in rows}
+    result = Result(args.out)
 
-    # The peer's most favourable figure: rollout's physics alone (references and
-    # monitoring excluded), against MJX's whole scan (reference and monitor included).
-    best = {"rollout": max(r["physics_env_steps_per_s"] for r in rows
-                           if r["backend"] == "rollout"),
-            "mjx": max(r["env_steps_per_s"] for r in rows if r["backend"] == "mjx")}
-    ratio = best["mjx"] / best["rollout"]
-    print(f"best MJX / best rollout physics (same run): {ratio:.2f}")
-    payload = {"preset": args.preset, "steps_per_episode": steps,
-               "timestep_s": float(scene.model.opt.timestep), "rows": rows,
-               "best_env_steps_per_s": best, "mjx_over_rollout": ratio,
-               "ratio_definition": "best MJX env-steps/s (reference and monitor inside the "
-                                   "scan) over best mujoco.rollout physics-only env-steps/s",
-               "agreement": agreement, "argv": sys.argv[1:]}
-    _common.write("robot", payload, args.out)
+    def save(done: bool, sweep: dict | None = None) -> None:
+        # The peer's most favourable figure: rollout's physics alone (references and
+        # monitoring excluded), against MJX's whole scan (reference and monitor included).
+        payload.update(sweep or {})
+        mjx_rates = [r["env_steps_per_s"] for r in rows if r["backend"] == "mjx"]
+        comparable = bool(mjx_rates and rollout)
+        if comparable:
+            best = {"rollout": max(rollout.values()), "mjx": max(mjx_rates)}
+            payload.update(best_env_steps_per_s=best,
+                           mjx_over_rollout=best["mjx"] / best["rollout"])
+        elif not done:
+            return  # nothing to compare yet
+        payload.update(rows=rows, complete=done, wall_s=time.perf_counter() - t_start)
+        # Without both backends there is nothing to compare: a name the table does not read.
+        result.save("robot" if comparable else "robot-incomplete", payload)
+
+    payload["ratio_definition"] = ("MJX env-steps/s (reference and monitor inside the scan) "
+                                   "over mujoco.rollout physics-only env-steps/s; "
+                                   "mjx_over_rollout: best over best")
+    mjx_backend = MjxBackend(scene)
+    payload.update(_mjx_sweep(mjx_backend, controller, plans, labels, reference, steps,
+                              sizes, rollout, record, clock, f"{len(devices)}x {kind}",
+                              functools.partial(save, False)))
+    if "mjx_over_rollout" in payload:
+        print(f"best MJX / best rollout physics (same run): {payload['mjx_over_rollout']:.2f}")
+    save(False)
     if sizes["handovers"]:
-        _common.write("robot-handovers", _handovers(
-            controller, scenario, scene, robot, world, labels, ends, sizes["handovers"],
-            mjx_backend, rng), args.out)
+        try:
+            _common.write("robot-handovers", _handovers(
+                controller, scenario, scene, robot, world, labels, ends, sizes["handovers"],
+                mjx_backend, rng, clock), args.out)
+        except Exception as e:  # noqa: BLE001 -- recorded in the robot result
+            payload["handovers_error"] = _error(e)
+            print(f"{sizes['handovers']} handovers: FAILED {payload['handovers_error'][:300]}",
+                  flush=True)
+    save(True)
+    errors = (payload["failed"] or "handovers_error" in payload
+              or (payload["mjx_stopped"] or {}).get("reason") == "error"
+              or "error" in (payload["agreement"] or {}))
+    print(f"robot: {'with errors (see the JSON)' if errors else 'done'} in "
+          f"{time.perf_counter() - t_start:.0f} s")
+    sys.exit(1 if errors else 0)
+
+
+def _mjx_sweep(backend, controller, plans, labels, reference, steps, sizes, rollout, record,
+               clock, device, checkpoint) -> dict:
+    """MJX at each batch of ``sizes["mjx"]``, from the smallest, until one runs out of
+    memory, fails, or would end past ``sizes["mjx_budget_s"]``; ``checkpoint()`` after
+    each batch."""
+    budget, t0 = sizes["mjx_budget_s"], time.perf_counter()
+    out = {"mjx_budget_s": budget, "mjx_stopped": None, "agreement": None}
+    previous = None  # (batch, compile s, seconds of its simulations)
+    for batch in sizes["mjx"]:
+        left = budget - (time.perf_counter() - t0)
+        if previous is not None:
+            p_batch, p_compile, p_sims = previous
+            predicted = p_compile + p_sims * batch / p_batch
+            if predicted > left:
+                out["mjx_stopped"] = {
+                    "batch": batch, "reason": "time budget",
+                    "detail": f"predicted {predicted:.0f} s (compile {p_compile:.0f} s + "
+                              f"simulations scaled from batch {p_batch}) > {left:.0f} s left "
+                              f"of the {budget:.0f} s sweep budget"}
+                print(f"MJX batch {batch}: stopped, {out['mjx_stopped']['detail']}",
+                      flush=True)
+                break
+        try:
+            batched = _tile(plans, batch)
+            compile_before, t_batch = clock.seconds, time.perf_counter()
+            first = backend.simulate(controller, batched, steps)
+            first_call = time.perf_counter() - t_batch
+            compile_s = clock.seconds - compile_before
+            sims = [first, backend.simulate(controller, batched, steps)]
+            sims_s = time.perf_counter() - t_batch - compile_s
+        except Exception as e:  # noqa: BLE001 -- the sweep stops here, the rest goes on
+            oom = _out_of_memory(e)
+            out["mjx_stopped"] = {"batch": batch,
+                                  "reason": "out of memory" if oom else "error",
+                                  "detail": _error(e)}
+            print(f"MJX batch {batch}: stopped, {out['mjx_stopped']['reason']}", flush=True)
+            break
+        row = record("mjx", device, batch, sims, compile_s=compile_s,
+                     first_call_s=first_call)
+        rate = row["env_steps_per_s"]
+        row.update(over_rollout={str(b): rate / r for b, r in rollout.items()},
+                   over_best_rollout=rate / max(rollout.values()) if rollout else None)
+        if out["agreement"] is None:
+            try:
+                out["agreement"] = _agreement(controller, plans, labels, reference, sims[-1])
+            except Exception as e:  # noqa: BLE001
+                out["agreement"] = {"error": _error(e)}
+        previous = (batch, compile_s, sims_s)
+        out["mjx_sweep_s"] = time.perf_counter() - t0
+        checkpoint(out)
+    out["mjx_sweep_s"] = time.perf_counter() - t0
+    return out
 
 
 def _agreement(controller, plans, labels, c, x):
@@ -142,33 +294,65 @@ def _agreement(controller, plans, labels, c, x):
     return out
 
 
-def _handovers(controller, scenario, scene, robot, world, labels, ends, count, backend, rng):
+def _handovers(controller, scenario, scene, robot, world, labels, ends, count, backend, rng,
+               clock):
     """Plans and simulates ``count`` whole handovers on the accelerator, as the stress
-    test does: the reaches' end points scattered by another 2 cm, hands placed there."""
+    test does: the reaches' end points scattered by another 2 cm, hands placed there.
+
+    The wall time is split into generating the inputs (host), planning (its first call
+    compiles: the compilation is reported apart, the plan time is a second call's),
+    simulating (one call: compilation from JAX's compile events, simulation inside
+    ``MjxBackend``'s clock, the rest transfers and padding) and the outcomes."""
+    t_all = time.perf_counter()
+    t0 = time.perf_counter()
     index = rng.integers(len(labels), size=count)
     intentions = labels[index]
     end_points = ends[index] + rng.normal(0, 0.02, (count, 3))
     hands = np.stack([reaching.handover_point(scenario, world, e) for e in end_points])
-    timings = []
+    inputs_s = time.perf_counter() - t0
+    timings, compiles = [], []
     for _ in range(2):  # the first call compiles
-        t0 = time.perf_counter()
+        compile_before, t0 = clock.seconds, time.perf_counter()
         batch = jax.block_until_ready(episode.plan_handovers(controller, intentions, end_points,
                                                              hands))
         timings.append(time.perf_counter() - t0)
+        compiles.append(clock.seconds - compile_before)
     steps = episode.num_steps(batch, float(scene.model.opt.timestep), robot.step_block)
     # MjxBackend.simulate compiles before it starts its clock: wall_time excludes it.
-    t0 = time.perf_counter()
+    compile_before, t0 = clock.seconds, time.perf_counter()
     sim = backend.simulate(controller, batch, steps)
     t_first = time.perf_counter() - t0
+    simulate_compile = clock.seconds - compile_before
+    t0 = time.perf_counter()
     result = episode.outcomes(controller, batch, sim.monitor, intentions)
     codes = np.bincount(np.asarray(result.code), minlength=len(episode.OUTCOMES))
+    outcomes_s = time.perf_counter() - t0
+    plan_compile = max(compiles[0], 0.0)
+    split = {"inputs": inputs_s, "planning": timings[1],
+             "compilation": plan_compile + simulate_compile, "simulation": sim.wall_time,
+             "simulate_other": t_first - sim.wall_time - simulate_compile,
+             "outcomes": outcomes_s}
     out = {"episodes": count, "steps": steps, "plan_s": timings[1],
-           "plan_s_with_compilation": timings[0], "simulate_s": sim.wall_time,
-           "simulate_s_with_compilation": t_first, "total_s": timings[1] + sim.wall_time,
-           "env_steps_per_s": sim.env_steps / sim.wall_time,
-           "outcomes": dict(zip(episode.OUTCOMES, codes.tolist(), strict=True))}
-    print(f"{count} handovers: plan {timings[1]:.2f} s, simulate {sim.wall_time:.2f} s "
-          f"({out['env_steps_per_s']:,.0f} env-steps/s); outcomes {out['outcomes']}")
+           "plan_s_with_compilation": timings[0], "plan_compile_s": plan_compile,
+           "simulate_s": sim.wall_time, "simulate_s_with_compilation": t_first,
+           "simulate_compile_s": simulate_compile, "total_s": timings[1] + sim.wall_time,
+           "env_steps_per_s": sim.env_steps / sim.wall_time, "split_s": split,
+           "split_definition": "inputs: end points and hands (host); planning: a second "
+                               "plan_handovers call; compilation: JAX's trace, lowering and "
+                               "compile events of the first plan call and of the simulate "
+                               "call; simulation: MjxBackend's clock; simulate_other: the "
+                               "simulate call's remainder (device transfers, padding, "
+                               "copies to the host); the first plan call's remainder "
+                               "(plan_s_with_compilation - plan_compile_s - plan_s) is in "
+                               "none of them",
+           "wall_s": time.perf_counter() - t_all,
+           "outcomes": dict(zip(episode.OUTCOMES, codes.tolist(), strict=True)),
+           "jax_devices": [str(d) for d in backend.devices]}
+    print(f"{count} handovers: inputs {inputs_s:.2f} s, plan {timings[1]:.2f} s (compile "
+          f"{plan_compile:.2f} s), simulate {sim.wall_time:.2f} s (compile "
+          f"{simulate_compile:.2f} s, other {split['simulate_other']:.2f} s; "
+          f"{out['env_steps_per_s']:,.0f} env-steps/s); outcomes {out['outcomes']}",
+          flush=True)
     return out
 
 

@@ -255,19 +255,37 @@ def _torch(record: dict) -> str:
     return f"PyTorch (CPU, {threads} threads)" if threads else "PyTorch"
 
 
+def _torch_form(peer: str, r: dict) -> str:
+    """The peer and, where the row holds the best of eager and ``torch.compile``
+    (``torch_best``; older results were eager only), which form that was."""
+    if r.get("torch_best") is None:
+        return peer
+    if r["torch_best"] == "compiled":
+        form = "`torch.compile`"
+    elif r["torch_compiled"]["status"] == "measured":
+        form = "eager: faster than `torch.compile`"
+    else:
+        form = "eager"
+    return f"{peer[:-1]}, {form})" if peer.endswith(")") else f"{peer} ({form})"
+
+
 def _speech(record: dict) -> list[Row]:
     peer = _torch(record)
 
     def infer(r):
+        best = r.get("torch_best") is not None
+        t = r["torch_best_s"] if best else r["torch_s"]
+        rate = r["torch_best_clips_per_s"] if best else r["torch_clips_per_s"]
         return Row("speech", f"MFCC + `{r['model']}` inference, batch {r['batch']:,}",
-                   _rate(r["jax_clips_per_s"], "clips"), peer,
-                   _rate(r["torch_clips_per_s"], "clips"), _ratio(r["torch_s"] / r["jax_s"]),
+                   _rate(r["jax_clips_per_s"], "clips"), _torch_form(peer, r),
+                   _rate(rate, "clips"), _ratio(t / r["jax_s"]),
                    _floor(r, "jax_floor_fraction", "matmul rate"))
 
     def train(r):
+        t = r["torch_step_s"] if r.get("torch_best") is None else r["torch_best_step_s"]
         return Row("speech", f"`{r['model']}` training step, batch {r['batch']:,}",
-                   _seconds(r["jax_step_s"]), peer, _seconds(r["torch_step_s"]),
-                   _ratio(r["torch_step_s"] / r["jax_step_s"]))
+                   _seconds(r["jax_step_s"]), _torch_form(peer, r), _seconds(t),
+                   _ratio(t / r["jax_step_s"]))
     return ([infer(r) for r in _by_model_and_batch(record["inference"])]
             + [train(r) for r in _by_model_and_batch(record["training"])])
 

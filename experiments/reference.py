@@ -32,8 +32,10 @@ PARTS = {
     "reproduce": ("default", ["results.json", "report.md", "*.png"]),
     "seeds": ("default-seeds", ["summary.json", "summary.md"]),
     "stress": ("stress", ["stress.json", "gate.json", "*.png", "*.gif"]),
+    "large": ("large", ["results.json", "report.md"]),
 }
-TIMING = {"reproduce": "results.json", "seeds": "summary.json", "stress": "stress.json"}
+TIMING = {"reproduce": "results.json", "seeds": "summary.json", "stress": "stress.json",
+          "large": "results.json"}
 
 
 def collect(runs: dict[str, Path], commands: dict[str, str], out: Path = REFERENCE) -> None:
@@ -124,8 +126,22 @@ def render(reference: Path = REFERENCE) -> str:
                      f"{_iv(methods['weighted']['nll'])} | {_iv(w)} | "
                      f"{w['seeds_whose_interval_excludes_zero']} | {_iv(d)} | "
                      f"{d['seeds_whose_interval_excludes_zero']} |")
+    if (reference / "large" / "results.json").exists():
+        lines += ["", *_large_lines(json.loads((reference / "large" / "results.json")
+                                               .read_text()), prov["large"])]
     lines += ["", *_stress_lines(stress, prov["stress"])]
     return "\n".join(lines)
+
+
+def _large_lines(run, prov) -> list[str]:
+    full = run["subsets"][-1]
+    acc = full["intervals"]["accuracy"]
+    weighted = {c: m["weighted"]["nll_relative"] for c, m in run["fusion_comparisons"].items()}
+    return [f"**Ten times the test set** (`{prov['command']}`, one seed, "
+            f"{len(run['labels'])} test and as many calibration episodes, "
+            f"{prov['wall_time_s']:.0f} s): all four fused {_iv(acc)} accurate, ECE "
+            f"{full['ece']:.3f}; the weighted pool's relative NLL change against the IOP "
+            + ", ".join(f"{c} {_iv(v)}" for c, v in weighted.items()) + "."]
 
 
 def _stress_lines(stress, prov) -> list[str]:

@@ -49,7 +49,7 @@ def test_the_stress_reference_chose_its_thresholds_on_held_out_episodes():
 
 def test_provenance_names_command_commit_and_machine():
     provenance = json.loads((REFERENCE / "provenance.json").read_text())
-    for part in ("reproduce", "seeds", "stress"):
+    for part in ("reproduce", "seeds", "stress", "large"):
         record = provenance[part]
         assert record["command"].startswith("jaxintent ") and len(record["commit"]) >= 40
         assert record["machine"]["cpus"] >= 1 and record["wall_time_s"] > 0
