@@ -205,6 +205,35 @@ def evaluate_rows(sizes: list[int], subsets: np.ndarray, bandwidth: float,
     return rows
 
 
+# On an accelerator: evaluate_subsets alone at this N (the peers would take minutes), inputs
+# made on the device, to measure the share of copy bandwidth at a size where it matters.
+LARGE_N = 10**8
+
+
+def evaluate_large(n: int, bandwidth: float) -> dict:
+    """``evaluate_subsets`` (summaries only) at ``n`` examples made on the device."""
+    try:
+        k1, k2, k3 = jax.random.split(jax.random.key(0), 3)
+        lp = jax.nn.log_softmax(jax.random.normal(k1, (n, M, K)), axis=-1)
+        mask = jax.random.uniform(k2, (n, M)) < 0.9
+        labels = jax.random.randint(k3, (n,), 0, K)
+        jax.block_until_ready((lp, mask, labels))
+
+        def call():
+            return ji.evaluate_subsets(lp, labels, mask, per_example=False)
+
+        t = _common.median_time(lambda: jax.block_until_ready(call()), repeat=3, warmup=1)
+        floor = lp.nbytes + mask.nbytes + labels.nbytes  # every input read once
+        row = {"n": n, "s": t, "examples_per_s": n / t, "floor_bytes": floor,
+               "achieved_bytes_per_s": floor / t, "fraction_of_copy_bandwidth":
+               floor / t / bandwidth, "chunk": default_chunk()}
+        print(f"evaluate_subsets at N = {n:.0e}: {n / t:.3g} ex/s, "
+              f"{floor / t / 1e9:.1f} GB/s = {floor / t / bandwidth:.0%} of copy bandwidth")
+        return row
+    except Exception as e:  # noqa: BLE001 -- out of memory or a backend error: record it
+        return {"n": n, "error": f"{type(e).__name__}: {e}"[:500]}
+
+
 def main():
     p = _common.parser(__doc__)
     p.add_argument("--max-n", type=int, default=None,
@@ -245,10 +274,12 @@ def main():
                   f"{t_np / t_jax:>7.1f} {achieved / 1e9:>8.1f} {achieved / bandwidth:>8.0%}")
     sizes = [n for n in EVALUATE_SIZES[args.preset] if args.max_n is None or n <= args.max_n]
     evaluated = evaluate_rows(sizes, subsets, bandwidth, rng)
+    large = (evaluate_large(LARGE_N, bandwidth)
+             if args.preset == "full" and jax.default_backend() != "cpu" else None)
     _common.write("fusion", {"preset": args.preset, "M": M, "K": K, "subsets": len(subsets),
                              "copy_bandwidth_bytes_per_s": bandwidth, "rows": rows,
                              "num_bins": NUM_BINS, "evaluate_chunk": default_chunk(),
-                             "evaluate_rows": evaluated,
+                             "evaluate_rows": evaluated, "evaluate_large": large,
                              "evaluate_numpy_blas_threads": None if threadpool_limits is None
                              else 1}, args.out)
 

@@ -10,11 +10,16 @@ compilation excluded, reported apart for MJX), and the ratio of each MJX rate to
 rollout rate of the same run (the physics alone: the peer's most favourable figure).
 
 MJX sweeps its batches from the smallest and stops at the first that runs out of memory,
-fails, or is predicted (its predecessor's compile time plus its simulations scaled by
-the batch) to end past the sweep's time budget; the stop and its reason are recorded
-(``mjx_stopped``). ``--full`` also times 100,000 whole handover episodes on the
-accelerator, split into generating the inputs, planning, compilation (planning's and
-the simulation's, from JAX's compile events), simulation and the rest (transfers).
+fails, or is predicted (its predecessor's compile time plus its two simulations scaled
+linearly by the batch) to end past the sweep's time budget or to simulate for longer
+than a limit; the stop and its reason are recorded (``mjx_stopped``). Each result is
+rewritten as batches come in (``complete`` false until the end), so a run stopped at its
+time limit still leaves what it measured; without rows of both backends it is written as
+``robot-incomplete`` (which the README's table does not read).
+
+``--full`` also times 100,000 whole handover episodes on the accelerator, split into
+generating the inputs, planning, compilation (planning's and the simulation's, from
+JAX's compile events), simulation and the rest (transfers).
 
     python benchmarks/robot.py --quick   # this machine: rollout on all cores, MJX on CPU tiny
     python benchmarks/robot.py --full    # a GPU: MJX at 1k ... 64k, rollout at 1k and 4k,
@@ -47,11 +52,14 @@ from jaxintent.robot.scene import build_scene  # noqa: E402
 from jaxintent.scenario import Scenario  # noqa: E402
 from jaxintent.world import reaching  # noqa: E402
 
+# mjx_budget_s: seconds for the whole MJX sweep; mjx_simulation_limit_s: no batch whose
+# one simulation is predicted to take longer is started.
 SIZES = {
-    "quick": {"rollout": [4, 64, 4096], "mjx": [16], "handovers": 0, "mjx_budget_s": 120.0},
+    "quick": {"rollout": [4, 64, 4096], "mjx": [16], "handovers": 0, "mjx_budget_s": 120.0,
+              "mjx_simulation_limit_s": 60.0},
     # One GPU call of a few minutes: each MJX batch shape compiles once (tens of seconds).
     "full": {"rollout": [1024, 4096], "mjx": [1024, 4096, 16384, 65536], "handovers": 100_000,
-             "mjx_budget_s": 210.0},
+             "mjx_budget_s": 240.0, "mjx_simulation_limit_s": 60.0},
 }
 REACHES_PER_INTENTION = 8  # distinct planned episodes, tiled to each batch
 
@@ -60,12 +68,18 @@ class CompileClock:
     """Seconds JAX spent tracing, lowering and compiling, from its monitoring events."""
 
     def __init__(self):
-        self.seconds = 0.0
+        self.seconds, self.events = 0.0, 0
         jax.monitoring.register_event_duration_secs_listener(self._listen)
 
     def _listen(self, event: str, duration: float, **_):
         if event.startswith("/jax/core/compile/"):
             self.seconds += duration
+            self.events += 1
+
+    def since(self, seconds: float, fallback: float) -> float:
+        """Compile seconds since the clock read ``seconds``; ``fallback`` (the call's time
+        beyond its own work) if this JAX sent no compile events."""
+        return self.seconds - seconds if self.events else max(fallback, 0.0)
 
 
 class Result:
@@ -193,14 +207,22 @@ def main():
     payload["ratio_definition"] = ("MJX env-steps/s (reference and monitor inside the scan) "
                                    "over mujoco.rollout physics-only env-steps/s; "
                                    "mjx_over_rollout: best over best")
-    mjx_backend = MjxBackend(scene)
-    payload.update(_mjx_sweep(mjx_backend, controller, plans, labels, reference, steps,
-                              sizes, rollout, record, clock, f"{len(devices)}x {kind}",
-                              functools.partial(save, False)))
+    try:
+        mjx_backend = MjxBackend(scene)
+    except Exception as e:  # noqa: BLE001 -- the rollout rows are still written
+        mjx_backend = None
+        payload.update(agreement=None, mjx_stopped={"batch": None, "reason": "error",
+                                                    "detail": _error(e)})
+    if mjx_backend is not None:
+        payload.update(_mjx_sweep(mjx_backend, controller, plans, labels, reference, steps,
+                                  sizes, rollout, record, clock, f"{len(devices)}x {kind}",
+                                  functools.partial(save, False)))
     if "mjx_over_rollout" in payload:
         print(f"best MJX / best rollout physics (same run): {payload['mjx_over_rollout']:.2f}")
     save(False)
-    if sizes["handovers"]:
+    if sizes["handovers"] and mjx_backend is None:
+        payload["handovers_error"] = "not measured: MJX did not start (see mjx_stopped)"
+    elif sizes["handovers"]:
         try:
             _common.write("robot-handovers", _handovers(
                 controller, scenario, scene, robot, world, labels, ends, sizes["handovers"],
@@ -221,31 +243,41 @@ def main():
 def _mjx_sweep(backend, controller, plans, labels, reference, steps, sizes, rollout, record,
                clock, device, checkpoint) -> dict:
     """MJX at each batch of ``sizes["mjx"]``, from the smallest, until one runs out of
-    memory, fails, or would end past ``sizes["mjx_budget_s"]``; ``checkpoint()`` after
-    each batch."""
-    budget, t0 = sizes["mjx_budget_s"], time.perf_counter()
-    out = {"mjx_budget_s": budget, "mjx_stopped": None, "agreement": None}
+    memory, fails, would end past ``sizes["mjx_budget_s"]`` or is predicted to simulate
+    for longer than ``sizes["mjx_simulation_limit_s"]``; ``checkpoint(partial output)``
+    after each batch."""
+    budget, limit = sizes["mjx_budget_s"], sizes["mjx_simulation_limit_s"]
+    t0 = time.perf_counter()
+    out = {"mjx_budget_s": budget, "mjx_simulation_limit_s": limit, "mjx_stopped": None,
+           "agreement": None}
     previous = None  # (batch, compile s, seconds of its simulations)
     for batch in sizes["mjx"]:
         left = budget - (time.perf_counter() - t0)
         if previous is not None:
+            # Linear in the batch from the last size: pessimistic on a GPU, which the
+            # small batches do not fill.
             p_batch, p_compile, p_sims = previous
-            predicted = p_compile + p_sims * batch / p_batch
-            if predicted > left:
-                out["mjx_stopped"] = {
-                    "batch": batch, "reason": "time budget",
-                    "detail": f"predicted {predicted:.0f} s (compile {p_compile:.0f} s + "
-                              f"simulations scaled from batch {p_batch}) > {left:.0f} s left "
-                              f"of the {budget:.0f} s sweep budget"}
-                print(f"MJX batch {batch}: stopped, {out['mjx_stopped']['detail']}",
-                      flush=True)
+            simulation = p_sims / 2 * batch / p_batch
+            predicted = p_compile + 2 * simulation
+            detail = None
+            if simulation > limit:
+                detail = (f"one simulation predicted at {simulation:.0f} s (scaled from "
+                          f"batch {p_batch}) > the {limit:.0f} s limit")
+            elif predicted > left:
+                detail = (f"predicted {predicted:.0f} s (compile {p_compile:.0f} s + two "
+                          f"simulations scaled from batch {p_batch}) > {left:.0f} s left of "
+                          f"the {budget:.0f} s sweep budget")
+            if detail:
+                out["mjx_stopped"] = {"batch": batch, "reason": "time budget",
+                                      "detail": detail}
+                print(f"MJX batch {batch}: stopped, {detail}", flush=True)
                 break
         try:
             batched = _tile(plans, batch)
             compile_before, t_batch = clock.seconds, time.perf_counter()
             first = backend.simulate(controller, batched, steps)
             first_call = time.perf_counter() - t_batch
-            compile_s = clock.seconds - compile_before
+            compile_s = clock.since(compile_before, first_call - first.wall_time)
             sims = [first, backend.simulate(controller, batched, steps)]
             sims_s = time.perf_counter() - t_batch - compile_s
         except Exception as e:  # noqa: BLE001 -- the sweep stops here, the rest goes on
@@ -310,24 +342,25 @@ def _handovers(controller, scenario, scene, robot, world, labels, ends, count, b
     end_points = ends[index] + rng.normal(0, 0.02, (count, 3))
     hands = np.stack([reaching.handover_point(scenario, world, e) for e in end_points])
     inputs_s = time.perf_counter() - t0
-    timings, compiles = [], []
+    timings, compiles = [], []  # seconds of each call; the compile clock before each
     for _ in range(2):  # the first call compiles
         compile_before, t0 = clock.seconds, time.perf_counter()
         batch = jax.block_until_ready(episode.plan_handovers(controller, intentions, end_points,
                                                              hands))
         timings.append(time.perf_counter() - t0)
-        compiles.append(clock.seconds - compile_before)
+        compiles.append(compile_before)
     steps = episode.num_steps(batch, float(scene.model.opt.timestep), robot.step_block)
     # MjxBackend.simulate compiles before it starts its clock: wall_time excludes it.
     compile_before, t0 = clock.seconds, time.perf_counter()
     sim = backend.simulate(controller, batch, steps)
     t_first = time.perf_counter() - t0
-    simulate_compile = clock.seconds - compile_before
+    simulate_compile = clock.since(compile_before, t_first - sim.wall_time)
     t0 = time.perf_counter()
     result = episode.outcomes(controller, batch, sim.monitor, intentions)
     codes = np.bincount(np.asarray(result.code), minlength=len(episode.OUTCOMES))
     outcomes_s = time.perf_counter() - t0
-    plan_compile = max(compiles[0], 0.0)
+    plan_compile = (compiles[1] - compiles[0] if clock.events
+                    else max(timings[0] - timings[1], 0.0))
     split = {"inputs": inputs_s, "planning": timings[1],
              "compilation": plan_compile + simulate_compile, "simulation": sim.wall_time,
              "simulate_other": t_first - sim.wall_time - simulate_compile,
@@ -345,7 +378,7 @@ def _handovers(controller, scenario, scene, robot, world, labels, ends, count, b
                                "copies to the host); the first plan call's remainder "
                                "(plan_s_with_compilation - plan_compile_s - plan_s) is in "
                                "none of them",
-           "wall_s": time.perf_counter() - t_all,
+           "compile_events": bool(clock.events), "wall_s": time.perf_counter() - t_all,
            "outcomes": dict(zip(episode.OUTCOMES, codes.tolist(), strict=True)),
            "jax_devices": [str(d) for d in backend.devices]}
     print(f"{count} handovers: inputs {inputs_s:.2f} s, plan {timings[1]:.2f} s (compile "

@@ -48,7 +48,7 @@ PRESETS = {
     "quick": {"batches": (1, 16, 256), "train_batches": (64,), "repeat": 5,
               "compile_batches": (1,), "compile_train_batches": (64,), "budget_s": None},
     "full": {"batches": (1, 16, 256, 1024, 4096), "train_batches": (64, 256), "repeat": 20,
-             "compile_batches": (1, 256), "compile_train_batches": (256,), "budget_s": 140.0},
+             "compile_batches": (1, 256), "compile_train_batches": (256,), "budget_s": 145.0},
 }
 NUM_LABELS = 11  # silence, unknown, 9 keywords
 # Guess of one torch.compile's seconds before any has been timed (inference; a training
@@ -161,13 +161,15 @@ class TorchPipeline(torch.nn.Module):
 
 
 class Budget:
-    """Seconds of the run left for ``torch.compile``: a compile is refused when the
-    longest one so far (a guess before the first) would end past ``seconds``."""
+    """Seconds of the run left for ``torch.compile``: a compile is refused when one as
+    long as the last of its kind (a guess before the first) would end past ``seconds``.
+    The last, not the longest: the first compile of a process also starts inductor's
+    worker pool and Triton."""
 
     def __init__(self, seconds: float | None):
         self.seconds = seconds
         self.start = time.perf_counter()
-        self.longest = {"inference": None, "training": None}
+        self.last = {"inference": None, "training": None}
 
     def elapsed(self) -> float:
         return time.perf_counter() - self.start
@@ -176,8 +178,8 @@ class Budget:
         """Why a compile of ``kind`` ("inference" or "training") may not start, or None."""
         if self.seconds is None:
             return None
-        inference = self.longest["inference"] or FIRST_COMPILE_GUESS_S
-        need = self.longest[kind] or (inference if kind == "inference" else 2 * inference)
+        inference = self.last["inference"] or FIRST_COMPILE_GUESS_S
+        need = self.last[kind] or (inference if kind == "inference" else 2 * inference)
         left = self.seconds - self.elapsed()
         if need <= left:
             return None
@@ -185,7 +187,7 @@ class Budget:
                 f"left, a compile for {kind} is expected to take {need:.0f} s)")
 
     def took(self, kind: str, seconds: float) -> None:
-        self.longest[kind] = max(self.longest[kind] or 0.0, seconds)
+        self.last[kind] = seconds
 
 
 class Result:
@@ -242,8 +244,9 @@ def _torch_settings(device: torch.device) -> dict:
     # past dynamo's recompile limit it would silently run eager and be timed as compiled.
     for name in ("recompile_limit", "cache_size_limit", "accumulated_recompile_limit",
                  "accumulated_cache_size_limit"):
-        if hasattr(torch._dynamo.config, name):
-            setattr(torch._dynamo.config, name, max(256, getattr(torch._dynamo.config, name)))
+        value = getattr(torch._dynamo.config, name, None)
+        if isinstance(value, int) and not isinstance(value, bool):
+            setattr(torch._dynamo.config, name, max(256, value))
     return settings
 
 
@@ -543,6 +546,7 @@ def main() -> None:
             refusal = budget.refusal("inference")
             if refusal:
                 r["torch_compiled"] = {"status": "skipped", "reason": refusal}
+                print(f"{r['model']} batch {r['batch']}: torch.compile {refusal}", flush=True)
                 continue
             t0 = time.perf_counter()
             try:
@@ -565,6 +569,7 @@ def main() -> None:
             refusal = budget.refusal("training")
             if refusal:
                 r["torch_compiled"] = {"status": "skipped", "reason": refusal}
+                print(f"{r['model']} batch {r['batch']}: torch.compile {refusal}", flush=True)
                 continue
             t0 = time.perf_counter()
             try:
@@ -588,6 +593,8 @@ def main() -> None:
     save(complete=True)
     print(f"speech: {len(inference)} inference and {len(training)} training rows, "
           f"{len(failed)} failed, in {budget.elapsed():.0f} s")
+    if failed:
+        raise SystemExit(1)
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxintent import intervals, metrics
+from jaxintent._evaluate_subsets import evaluate_subsets
 from jaxintent.fusion import fuse_subsets, subset_masks
 
 
@@ -78,19 +79,23 @@ def evaluate_all_subsets(log_probs, mask, labels, modalities: Sequence[str]
     """
     names, _ = subset_masks(tuple(modalities))
     fused = fuse_subsets(jnp.asarray(log_probs), jnp.asarray(mask))
-    return SubsetEvaluation(names, fused, subset_metrics(fused, labels, names))
+    summary = evaluate_subsets(jnp.asarray(log_probs), jnp.asarray(labels), jnp.asarray(mask))
+    return SubsetEvaluation(names, fused, subset_metrics(fused, labels, names, summary))
 
 
-def subset_metrics(fused: jax.Array, labels, names: Sequence[tuple[str, ...]]
-                   ) -> tuple[SubsetMetrics, ...]:
+def subset_metrics(fused: jax.Array, labels, names: Sequence[tuple[str, ...]],
+                   summary=None) -> tuple[SubsetMetrics, ...]:
     """The measures of each subset's fused distributions.
 
     Args:
       fused: [S, N, K] fused log-probabilities; labels: [N]; names: S tuples of modalities.
+      summary: ``jaxintent.evaluate_subsets`` of the same examples; where given, the
+        aggregate measures are its (computed without the [S, N, K] tensor), and only the
+        per-episode values, the confusion matrices and the intervals come from ``fused``.
     """
     labels = jnp.asarray(labels)
     rows = []
-    for name, lp in zip(names, fused, strict=True):
+    for i, (name, lp) in enumerate(zip(names, fused, strict=True)):
         h = metrics.entropy(lp)
         sd = metrics.score_difference(lp)
         pred = jnp.argmax(lp, axis=-1)
@@ -99,6 +104,10 @@ def subset_metrics(fused: jax.Array, labels, names: Sequence[tuple[str, ...]]
         nll = -np.asarray(jnp.take_along_axis(lp, labels[:, None], axis=-1)[:, 0])
         per_example = {"accuracy": np.asarray(pred == labels, np.float64), "nll": nll,
                        "entropy_mean": np.asarray(h), "score_difference_mean": np.asarray(sd)}
+        if summary is not None:
+            rows.append(_from_summary(summary, i, name, confusion, h, sd, pred, nll,
+                                      per_example))
+            continue
         rows.append(SubsetMetrics(
             modalities=tuple(name), accuracy=float(metrics.accuracy(lp, labels)),
             entropy_mean=float(jnp.mean(h)), entropy_var=float(jnp.var(h)),
@@ -137,3 +146,18 @@ def compare_to_reference(methods: dict[str, dict], reference: str = "iop"
             "accuracy_difference": intervals.paired_bootstrap(mine["correct"],
                                                               ref["correct"])}
     return out
+
+
+def _from_summary(summary, i, name, confusion, h, sd, pred, nll, per_example) -> SubsetMetrics:
+    """Subset ``i``'s row with its aggregates from ``evaluate_subsets``."""
+    return SubsetMetrics(
+        modalities=tuple(name), accuracy=float(summary.accuracy[i]),
+        entropy_mean=float(summary.entropy_mean[i]),
+        entropy_var=float(summary.entropy_var[i]),
+        score_difference_mean=float(summary.score_difference_mean[i]),
+        score_difference_var=float(summary.score_difference_var[i]),
+        nll=float(summary.nll[i]), ece=float(summary.ece[i]), brier=float(summary.brier[i]),
+        aurc=float(summary.aurc()[i]), confusion=np.asarray(confusion),
+        entropy=np.asarray(h), score_difference=np.asarray(sd), prediction=np.asarray(pred),
+        nll_per_example=nll,
+        intervals={k: intervals.bootstrap(v) for k, v in per_example.items()})
