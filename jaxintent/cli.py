@@ -21,6 +21,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "fuse": ("jaxintent.commands.fuse",
              "fuse per-modality distributions from a JSON or CSV file"),
     "world": ("jaxintent.commands.world", "generate the simulated kitchen dataset"),
+    "data": ("jaxintent.commands.data",
+             "import your own recordings (folders of WAV and CSV files) as a dataset"),
     "speech": ("jaxintent.commands.speech", "train the keyword spotter / classify a sentence"),
     "gesture": ("jaxintent.commands.gesture", "plot the learned interaction primitives"),
     "reliability": ("jaxintent.commands.reliability", "learn fusion reliability weights"),

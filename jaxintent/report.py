@@ -23,6 +23,36 @@ def label(modalities) -> str:
     return "+".join(SHORT.get(m, m) for m in modalities)
 
 
+KEY = {short: full for full, short in SHORT.items()}  # the figures' legend of the short names
+
+# One line under each figure of report.md: what to look for in it.
+CAPTIONS = {
+    "subsets.png": "Accuracy (with 95 % bootstrap intervals; red: the paper's values), entropy "
+                   "and score difference of every subset: look for the fused subsets' higher "
+                   "accuracy and their entropy boxes pressed towards 0.",
+    "entropy_per_example.png": "Entropy of every test episode per subset: adding modalities "
+                               "should move the dots towards 0; dots that stay high are the "
+                               "episodes the fusion is unsure about.",
+    "reliability_diagram.png": "Accuracy against confidence in the ECE's 15 bins, with the "
+                               "episodes per bin below: bars on the diagonal are calibrated; "
+                               "ignore bars that rest on one or two episodes.",
+    "risk_coverage.png": "Error rate of the episodes kept when the least confident are "
+                         "dropped first: a curve lower and flatter for longer means a more "
+                         "useful confidence; compare the singles with the black all-modality "
+                         "fusion.",
+    "confusion.png": "Confusion counts of the single modalities and of all four fused (one "
+                     "colour scale): look for the off-diagonal cells, the intentions each "
+                     "modality mixes up, and which of them the fusion resolves.",
+    "fusion_methods.png": "The IOP against learned weighted and Dirichlet fusion under clean "
+                          "and degraded conditions, and the learned weight of each modality "
+                          "(dashed: the IOP's 1): a degraded modality should lose weight.",
+    "gesture_primitives.png": "The learned reach primitives and the robot's handover paths "
+                              "conditioned on wrist end points: the paths end beyond the wrist "
+                              "by design (the taught handover offset, 10 cm in the default "
+                              "world); the figure's caption gives the measured gaps.",
+}
+
+
 def figures(results, evaluation: SubsetEvaluation, dataset, classifiers
             ) -> dict[str, Callable[[], Any]]:
     """File name -> a function drawing that figure of the report (a matplotlib Figure)."""
@@ -32,29 +62,35 @@ def figures(results, evaluation: SubsetEvaluation, dataset, classifiers
     labels = np.asarray(results.labels)
     fused = evaluation.by_name()
     headline = [s for s in subsets if s.size == 1] + [results.all_fused]
+    key = {short: full for short, full in KEY.items() if full in results.modalities}
+
+    def accuracy_intervals():
+        found = [s.intervals.get("accuracy") for s in subsets]
+        return None if any(i is None for i in found) else [(i.low, i.high) for i in found]
+
     made = {
         "subsets.png": lambda: plots.subsets(
             [label(s.modalities) for s in subsets], [s.accuracy for s in subsets],
-            [s.entropy_mean for s in subsets], [np.sqrt(s.entropy_var) for s in subsets],
-            [s.score_difference_mean for s in subsets],
-            [np.sqrt(s.score_difference_var) for s in subsets],
+            [s.entropy for s in subsets], [s.score_difference for s in subsets],
             num_intentions=len(results.intentions),
-            paper_accuracy={label(m): a for m, a in paper.ACCURACY.items()}),
+            paper_accuracy={label(m): a for m, a in paper.ACCURACY.items()},
+            accuracy_interval=accuracy_intervals(), abbreviations=key),
         "entropy_per_example.png": lambda: plots.entropy_per_example(
             {anchor: [(label(s.modalities), s.entropy) for s in subsets
                       if anchor in s.modalities]
              for anchor in ("speech", "gesture") if anchor in results.modalities},
-            labels, results.intentions),
+            labels, results.intentions, abbreviations=key),
         "reliability_diagram.png": lambda: plots.reliability_diagrams(
             [(label(s.modalities), np.asarray(fused[s.modalities]), s.ece) for s in headline],
-            labels),
+            labels, num_bins=plots.ECE_BINS, abbreviations=key),
         "risk_coverage.png": lambda: plots.risk_coverage(
             [(label(s.modalities), np.asarray(fused[s.modalities]), s.aurc, s.size)
-             for s in subsets], labels),
+             for s in subsets], labels, abbreviations=key),
         "confusion.png": lambda: plots.confusions(
             [(label(s.modalities), s.confusion, s.accuracy) for s in headline],
-            results.intentions),
-        "fusion_methods.png": lambda: plots.fusion_methods(results.fusion_methods),
+            results.intentions, abbreviations=key),
+        "fusion_methods.png": lambda: plots.fusion_methods(results.fusion_methods,
+                                                           abbreviations=key),
     }
     if "gesture" in classifiers.params:
         made["gesture_primitives.png"] = lambda: plots.gesture_primitives(
@@ -199,6 +235,16 @@ def report_markdown(results, figure_files: list[str]) -> str:
     """The report: measured table beside the paper's figures, the claims, fusion methods."""
     lines = [*_header(results), "", *_subset_table(results), "", *_claims(results.claims),
              "", *_fusion_methods(results.fusion_methods),
-             *_fusion_comparisons(results.fusion_comparisons), "", "## Figures", ""]
-    lines += [f"![{f}]({f})" for f in figure_files]
+             *_fusion_comparisons(results.fusion_comparisons), "",
+             *figure_section(figure_files)]
     return "\n".join(lines) + "\n"
+
+
+def figure_section(figure_files: list[str]) -> list[str]:
+    """The report's figures, each with its one-line caption (:data:`CAPTIONS`) under it."""
+    lines = ["## Figures"]
+    for f in figure_files:
+        lines += ["", f"![{f}]({f})"]
+        if f in CAPTIONS:
+            lines += ["", f"*{CAPTIONS[f]}*"]
+    return lines

@@ -54,8 +54,9 @@ def test_fuse_human_readable_output_and_weights(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("name, text, extra, match", [
-    ("d.csv", "modality,a,b\nspeech,0.2,0.5\n", [], "row 'speech'.*sum to 1"),
-    ("d.csv", "modality,a,b\nspeech,0.5,x\n", [], "column 'b': expected a number"),
+    ("d.csv", "modality,a,b\nspeech,0.2,0.5\n", [], "sum to 1.*row 'speech' sums to 0.7"),
+    ("d.csv", "modality,a,b\nspeech,0.5,x\n", [], "expected a number; 'x' at row 'speech', "
+     "column 'b'"),
     ("d.csv", "name,a,b\nspeech,0.5,0.5\n", [], "header must be"),
     ("d.csv", "modality,a,b\nspeech,0.5\n", [], "line 2 has 2 fields"),
     ("d.csv", "", [], "empty file"),

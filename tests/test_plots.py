@@ -53,23 +53,43 @@ def _bars(ax) -> list[Rectangle]:
 def test_subsets(data, tmp_path):
     s = len(SUBSETS)
     rng = np.random.default_rng(1)
-    accuracy = rng.uniform(0.5, 1.0, s)
-    fig = plots.subsets(SUBSETS, accuracy, rng.uniform(0, 1, s), rng.uniform(0, 0.2, s),
-                        rng.uniform(0, 1, s), rng.uniform(0, 0.2, s), num_intentions=K,
-                        paper_accuracy={"Sp": 0.63, "Ge": 0.86})
+    accuracy = rng.uniform(0.5, 0.9, s)
+    interval = np.stack([accuracy - 0.1, np.minimum(accuracy + 0.05, 1.0)], axis=1)
+    entropy = [rng.exponential(0.3, N).clip(0, np.log(K)) for _ in SUBSETS]
+    score_difference = [rng.uniform(0, 1, N) for _ in SUBSETS]
+    fig = plots.subsets(SUBSETS, accuracy, entropy, score_difference, num_intentions=K,
+                        paper_accuracy={"Sp": 0.63, "Ge": 0.86}, accuracy_interval=interval,
+                        abbreviations={"Sp": "speech", "Ge": "gesture"})
     _check(fig, 3, tmp_path)
-    top = fig.axes[0]
+    top, middle, bottom = fig.axes
     assert_close([b.get_height() for b in _bars(top)], accuracy)
+    # The error bars span the given intervals.
+    (bars,) = [c for c in top.containers if hasattr(c, "errorbar")]
+    (segments,) = bars.errorbar.lines[2]
+    assert_close([seg[:, 1] for seg in segments.get_segments()], interval)
     (paper,) = [c for c in top.collections if isinstance(c, PathCollection)]
     assert_close(paper.get_offsets(), [[0, 0.63], [1, 0.86]])
-    assert [t.get_text() for t in fig.axes[2].get_xticklabels()] == list(SUBSETS)
-    assert fig.axes[0].get_title().startswith(f"All {s} modality subsets")
+    assert [t.get_text() for t in bottom.get_xticklabels()] == list(SUBSETS)
+    assert fig.get_suptitle().startswith(f"All {s} modality subsets")
+    assert "Sp speech · Ge gesture" in bottom.get_xlabel()
+    # Box plots of the per-episode values: medians at the data's, nothing below 0.
+    for ax, values in ((middle, entropy), (bottom, score_difference)):
+        medians = [line for line in ax.get_lines() if line.get_color() == "k"
+                   and len(line.get_xdata()) == 2 and line.get_linestyle() == "-"]
+        assert_close(sorted(m.get_ydata()[0] for m in medians),
+                     sorted(np.median(v) for v in values), rtol=1e-6)
+        drawn = np.concatenate([line.get_ydata() for line in ax.get_lines()
+                                if line.get_linestyle() != "--"])
+        assert drawn.min() >= 0
+    assert any(t.get_text().startswith("log K = ") for t in middle.texts)
 
 
-def test_subsets_without_paper_values(tmp_path):
-    fig = plots.subsets(["Sp", "Ge"], [0.5, 0.6], [1.0, 1.1], [0.1, 0.1], [0.3, 0.4],
-                        [0.1, 0.1], num_intentions=K, paper_accuracy={})
+def test_subsets_without_paper_values_or_intervals(tmp_path):
+    fig = plots.subsets(["Sp", "Ge"], [0.5, 0.6], [np.full(3, 1.0), np.full(3, 1.1)],
+                        [np.full(3, 0.3), np.full(3, 0.4)], num_intentions=K,
+                        paper_accuracy={})
     _check(fig, 3, tmp_path)
+    assert "no interval" in fig.axes[0].get_title(loc="left")
 
 
 def test_entropy_per_example(data, tmp_path):
@@ -97,21 +117,34 @@ def test_entropy_per_example_one_panel(data, tmp_path):
     _check(fig, 1, tmp_path)
 
 
-def test_reliability_diagrams_bars_are_bin_accuracies(data, tmp_path):
+def test_reliability_diagrams_bars_are_bin_accuracies_and_counts(data, tmp_path):
     labels, log_probs = data
     panels = [(s, log_probs[s], 0.1) for s in SUBSETS]
     fig = plots.reliability_diagrams(panels, labels, num_bins=5)
-    _check(fig, len(SUBSETS), tmp_path)
-    for ax, (_, lp, _) in zip(fig.axes, panels, strict=True):
+    _check(fig, 2 * len(SUBSETS), tmp_path)
+    tops, bottoms = fig.axes[:len(SUBSETS)], fig.axes[len(SUBSETS):]
+    for top, bottom, (_, lp, _) in zip(tops, bottoms, panels, strict=True):
         conf = np.exp(lp).max(1)
         hit = lp.argmax(1) == labels
         bin_of = np.clip(np.ceil(conf * 5).astype(int) - 1, 0, 4)
-        expected = [(b, hit[bin_of == b].mean()) for b in range(5) if np.any(bin_of == b)]
-        bars = _bars(ax)
-        assert_close([p.get_x() + p.get_width() / 2 for p in bars],
-                     [(b + 0.5) / 5 for b, _ in expected])
-        assert_close([p.get_height() for p in bars], [a for _, a in expected], rtol=1e-6)
-    assert fig.axes[0].get_title() == "Sp  ECE 0.10"
+        expected = [(b, hit[bin_of == b].mean(), np.sum(bin_of == b)) for b in range(5)
+                    if np.any(bin_of == b)]
+        for ax in (top, bottom):
+            assert_close([p.get_x() + p.get_width() / 2 for p in _bars(ax)],
+                         [(b + 0.5) / 5 for b, _, _ in expected])
+        assert_close([p.get_height() for p in _bars(top)], [a for _, a, _ in expected],
+                     rtol=1e-6)
+        assert [p.get_height() for p in _bars(bottom)] == [n for *_, n in expected]
+    assert tops[0].get_title() == "Sp  ECE 0.10"
+    assert "5 equal-width confidence bins" in fig.get_suptitle()
+    assert bottoms[0].get_ylabel() == "episodes"
+
+
+def test_reliability_diagrams_default_to_the_ece_bins(data):
+    labels, log_probs = data
+    fig = plots.reliability_diagrams([("Sp", log_probs["Sp"], 0.1)], labels)
+    assert plots.ECE_BINS == 15
+    assert all(abs(p.get_width() - 1 / 15) < 1e-12 for p in _bars(fig.axes[0]))
 
 
 def test_risk_coverage_curves(data, tmp_path):
@@ -126,8 +159,14 @@ def test_risk_coverage_curves(data, tmp_path):
     wrong = (lp.argmax(1) != labels)[order]
     assert_close(lines[0].get_xdata(), np.arange(1, N + 1) / N)
     assert_close(lines[0].get_ydata(), np.cumsum(wrong) / np.arange(1, N + 1), rtol=1e-6)
-    assert lines[-1].get_linewidth() > lines[0].get_linewidth()
-    assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()][0] == "Sp (AURC 0.200)"
+    # Singles in colour, the fusion of all in thick black, the rest thin grey.
+    assert lines[-1].get_linewidth() > lines[0].get_linewidth() > lines[2].get_linewidth()
+    assert lines[-1].get_color() == "k" and lines[2].get_color() == "0.65"
+    assert lines[0].get_color() != lines[1].get_color()
+    assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()] == [
+        "Sp (AURC 0.200)", "Ge (AURC 0.200)", "other 1 combination",
+        "Sp+Ge+Ga+Ob (AURC 0.200)"]
+    assert fig.axes[0].get_title()
 
 
 def test_confusions(data, tmp_path):
@@ -137,12 +176,19 @@ def test_confusions(data, tmp_path):
         confusion = np.zeros((K, K), int)
         np.add.at(confusion, (labels, log_probs[s].argmax(1)), 1)
         panels.append((s, confusion, np.trace(confusion) / N))
-    fig = plots.confusions(panels, INTENTIONS)
+    fig = plots.confusions(panels, INTENTIONS, abbreviations={"Sp": "speech"})
     _check(fig, 2, tmp_path)
+    vmax = max(c.max() for _, c, _ in panels)
     for ax, (_, confusion, _) in zip(fig.axes, panels, strict=True):
         assert len(ax.texts) == np.count_nonzero(confusion)
+        # Readable on dark cells: white above half the shared colour scale.
+        for t in ax.texts:
+            assert t.get_color() == ("w" if int(t.get_text()) > vmax / 2 else "k")
+        assert ax.get_images()[0].get_clim() == (0, vmax)
     assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == list(INTENTIONS)
-    assert fig.axes[0].get_ylabel() == "true"
+    assert fig.axes[0].get_ylabel().startswith("true")
+    assert fig.axes[0].get_title().startswith("speech (Sp)")
+    assert fig.axes[1].get_title().startswith("Ge ")
 
 
 def test_confusions_of_nine_intentions_stay_on_the_canvas(tmp_path):
@@ -174,18 +220,32 @@ def test_fusion_methods(tmp_path, per_intention):
 
     results = {c: {"iop": _method(rng), "weighted": _method(rng, weights()),
                    "dirichlet": _method(rng)} for c in ("clean", "noisy speech")}
-    fig = plots.fusion_methods(results)
-    _check(fig, 5, tmp_path)
-    assert [ax.get_title() for ax in fig.axes[:4]] == ["accuracy ↑", "NLL (nats) ↓", "ECE ↓",
-                                                       "AURC ↓"]
+    fig = plots.fusion_methods(results, abbreviations={"Sp": "speech", "Ge": "gesture",
+                                                       "Ga": "gaze", "Ob": "objects"})
+    _check(fig, 5 if per_intention else 4 + len(results), tmp_path)
+    metric_axes = fig.axes[:4]
+    assert [ax.get_title() for ax in metric_axes] == ["accuracy ↑", "NLL (nats) ↓", "ECE ↓",
+                                                      "AURC ↓"]
+    assert all(ax.get_ylabel() for ax in metric_axes)
     assert len(_bars(fig.axes[0])) == 3 * 2
     assert_close([b.get_height() for b in _bars(fig.axes[1])][:2],
                  [results[c]["iop"]["nll"] for c in results])
-    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["iop", "weighted",
-                                                                  "dirichlet"]
+    assert [t.get_text().split(":")[0] for t in fig.legends[0].get_texts()] == [
+        "iop", "weighted", "dirichlet"]
+    method_colours = {b.get_facecolor() for ax in metric_axes for b in _bars(ax)}
+    assert len(method_colours) == 3
     assert fig.axes[-1].axison is not per_intention
     if not per_intention:
-        assert len(_bars(fig.axes[-1])) == len(modalities) * 2
+        weight_axes = fig.axes[4:]
+        assert fig.axes[4].get_ylabel()
+        for ax, c in zip(weight_axes, results, strict=True):
+            assert ax.get_title() == c
+            assert ax.get_legend() is None
+            assert [t.get_text() for t in ax.get_xticklabels()] == ["Sp", "Ge", "Ga", "Ob"]
+            assert_close([b.get_height() for b in _bars(ax)],
+                         [results[c]["weighted"]["weights"][m] for m in modalities])
+            # Grey: colour stays the method's.
+            assert {b.get_facecolor() for b in _bars(ax)}.isdisjoint(method_colours)
 
 
 def test_gate_risk_coverage(tmp_path):
@@ -227,10 +287,16 @@ def test_gesture_primitives(tmp_path):
     # Per intention: its demonstrations, the mean path, the location; then the wrist rest.
     assert len(left.get_lines()) == len(demos.human) + 2 * scenario.num_intentions + 1
     assert len(left.patches) == 10 * scenario.num_intentions  # the 2σ ellipses
-    # Unconditioned, 2 × (conditioned path, end point), robot base.
-    assert len(middle.get_lines()) == 1 + 2 * 2 + 1
+    # Unconditioned, 2 × (conditioned path, wrist end point, handover point), robot base.
+    assert len(middle.get_lines()) == 1 + 2 * 3 + 1
     assert scenario.intention_names[1] in middle.get_title()
-    assert len(right.get_lines()) == params.mean.shape[-1] // params.centers.shape[0] - 3
+    joints = params.mean.shape[-1] // params.centers.shape[0] - 3
+    assert len(right.get_lines()) == joints
+    assert sorted(t.get_text() for t in right.texts) == [f"joint {j + 1}"
+                                                         for j in range(joints)]
+    # The caption names the taught handover offset and measures the gaps.
+    caption = fig.get_supxlabel()
+    assert "handover_offset" in caption and "observation noise R (5 mm" in caption
 
 
 def test_save_returns_path_and_honours_dpi(tmp_path):

@@ -1,20 +1,53 @@
-"""The README's Python examples run as written (those that need no files of one's own)."""
+"""The README's Python examples run as written; the own-recordings recipe (Python and
+shell) runs on a folder of recordings the test writes itself."""
 
 import re
+import shlex
 from pathlib import Path
 
 import pytest
 
+from jaxintent import cli, data
+from jaxintent.config import load_config
+from jaxintent.scenario import Scenario
+from tests.data.test_import import write_recordings
+
 README = Path(__file__).resolve().parents[1] / "README.md"
-BLOCKS = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
-# The dataset-format example reads the user's own recordings, which a test cannot have.
-RUNNABLE = [b for b in BLOCKS if "my_recordings" not in b]
+TEXT = README.read_text()
+BLOCKS = re.findall(r"```python\n(.*?)```", TEXT, flags=re.S)
+IMPORT_COMMANDS = [line for block in re.findall(r"```bash\n(.*?)```", TEXT, flags=re.S)
+                   for line in block.splitlines() if line.startswith("jaxintent data import")]
 
 
 def test_the_readme_has_python_examples():
-    assert len(RUNNABLE) >= 2
+    assert len(BLOCKS) >= 3
+    assert sum("my_recordings" in b for b in BLOCKS) == 1
+    assert len(IMPORT_COMMANDS) == 1
 
 
-@pytest.mark.parametrize("block", RUNNABLE, ids=[f"block{i}" for i in range(len(RUNNABLE))])
-def test_python_example_runs(block):
+@pytest.fixture
+def recordings(tmp_path, monkeypatch):
+    """``my_recordings/`` in the working directory: every intention, stand_up included."""
+    write_recordings(tmp_path / "my_recordings",
+                     Scenario.from_dict(load_config("default").scenario))
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+@pytest.mark.parametrize("block", BLOCKS, ids=[f"block{i}" for i in range(len(BLOCKS))])
+def test_python_example_runs(block, request):
+    if "my_recordings" in block:
+        request.getfixturevalue("recordings")
     exec(compile(block, str(README), "exec"), {})
+    if "my_recordings" in block:
+        mine = data.load("data/mine")
+        assert "stand_up" in {mine.scenario.intention_names[i] for i in mine.gesture.labels}
+        assert mine.provenance["recorded"] == "our lab, 2026"
+
+
+def test_the_import_command_runs(recordings, capsys):
+    program, *args = shlex.split(IMPORT_COMMANDS[0])
+    assert program == "jaxintent"
+    assert cli.main(args) == 0
+    assert "gesture: 18 reaches with robot demonstrations" in capsys.readouterr().out
+    assert len(data.load("data/mine").keywords.noise_kinds) == 3

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -14,7 +15,8 @@ from jaxintent.data import tables
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.description = ("Fuse per-modality intention distributions by the Independent "
-                          "Opinion Pool and print the result." + "\n\n" + tables.__doc__)
+                          "Opinion Pool and print the result." + "\n\n"
+                          + _plain(tables.__doc__.split("\n\n", 1)[1]))
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.add_argument("file", help="a .csv or .json file: one row per modality, one column "
                         "per intention")
@@ -25,7 +27,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         "(unnamed modalities keep weight 1)")
     parser.add_argument("--params", default=None, metavar="PARAMS.json",
                         help="fuse with learned reliability parameters written by "
-                        "`jaxintent reliability fit` instead of the Independent Opinion Pool "
+                        "'jaxintent reliability fit' instead of the Independent Opinion Pool "
                         "(the file's modalities must be among the parameters', its "
                         "intentions the same)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -50,14 +52,18 @@ def run(args: argparse.Namespace) -> int:
         if args.params is None:
             fused = fuse(jnp.asarray(log_probs, jnp.float32),
                          weights=None if weights is None else jnp.asarray(weights, jnp.float32))
+            fusion = {"method": "iop" if weights is None else "weighted", "params": None,
+                      "weights": None if weights is None
+                      else dict(zip(modalities, weights.tolist(), strict=True))}
         else:
-            fused = _fuse_learned(args.params, modalities, intentions, log_probs)
+            fused, fusion = _fuse_learned(args.params, modalities, intentions, log_probs)
     except ValueError as e:
         print(f"jaxintent fuse: {e}", file=sys.stderr)
         return 1
     p = np.asarray(jnp.exp(fused), dtype=float)
     result = {
         "modalities": list(modalities),
+        "fusion": fusion,
         "fused": dict(zip(intentions, p.round(6).tolist(), strict=True)),
         "most_probable": intentions[int(np.argmax(p))],
         "entropy_nats": float(metrics.entropy(fused)),
@@ -67,6 +73,8 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(result, indent=2))
         return 0
     print(f"fused {len(modalities)} modalities: {', '.join(modalities)}")
+    if fusion["method"] != "iop":
+        print(_describe(fusion))
     width = max(len(i) for i in intentions)
     for name, prob in sorted(result["fused"].items(), key=lambda kv: -kv[1]):
         print(f"  {name:<{width}}  {prob:8.4f}  {'#' * round(40 * prob)}")
@@ -76,9 +84,39 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _plain(doc: str) -> str:
+    """A docstring as terminal text: reST literals (double backquotes, a closing "::")
+    without their markup."""
+    return re.sub(r"::$", ":", re.sub(r"``(.+?)``", r"\1", doc), flags=re.MULTILINE)
+
+
+def _describe(fusion: dict) -> str:
+    """One line saying which reliability weighting was applied (the IOP needs none)."""
+    weights = fusion["weights"]
+    named = (", ".join(f"{m}={w:.4g}" for m, w in weights.items())
+             if isinstance(weights, dict) else None)
+    if fusion["params"] is None:
+        return f"weights applied (--weights): {named}"
+    how = {"weighted": "weighted log opinion pool",
+           "dirichlet": "Dirichlet fusion model"}[fusion["method"]]
+    line = f"learned reliability applied (--params {fusion['params']}, {how})"
+    if named is not None:
+        line += f": weights {named}, temperature {fusion['temperature']:.4g}"
+    elif fusion["method"] == "weighted":
+        line += ": weights per modality and intention"
+    if fusion["left_out"]:
+        line += f"; not in the file, so left out: {', '.join(fusion['left_out'])}"
+    return line
+
+
 def _fuse_learned(path: str, modalities, intentions, log_probs: np.ndarray):
     """Fuses the table with a parameter file of ``jaxintent reliability fit``: the table's
-    rows go to their modalities' places, modalities the table lacks are masked."""
+    rows go to their modalities' places, modalities the table lacks are masked.
+
+    Returns:
+      ``(fused, fusion)``: [K] fused log-probabilities and what was applied (method, the
+      file, the weights of the table's modalities where they are one per modality).
+    """
     import jax.numpy as jnp
 
     from jaxintent import reliability
@@ -97,7 +135,14 @@ def _fuse_learned(path: str, modalities, intentions, log_probs: np.ndarray):
     mask = np.zeros(len(known), bool)
     for row, m in zip(log_probs, modalities, strict=True):
         full[known.index(m)], mask[known.index(m)] = row, True
-    return reliability.fuse_learned(params, jnp.asarray(full), jnp.asarray(mask))
+    fusion = {"method": "dirichlet", "params": str(path), "weights": None,
+              "left_out": [m for m in known if m not in modalities]}
+    if isinstance(params, reliability.WeightedPoolParams):
+        w = np.asarray(params.weights, np.float64)
+        fusion.update(method="weighted", temperature=float(params.temperature),
+                      weights=({m: float(w[known.index(m)]) for m in modalities}
+                               if w.ndim == 1 else "per modality and intention"))
+    return reliability.fuse_learned(params, jnp.asarray(full), jnp.asarray(mask)), fusion
 
 
 def _parse_weights(text: str | None, modalities: tuple[str, ...]) -> np.ndarray | None:
@@ -111,7 +156,10 @@ def _parse_weights(text: str | None, modalities: tuple[str, ...]) -> np.ndarray 
             raise ValueError(f"--weights: {item!r} must be MODALITY=WEIGHT with a modality of "
                              f"the file {list(modalities)}")
         try:
-            weights[modalities.index(name)] = float(value)
+            weights[modalities.index(name)] = w = float(value)
         except ValueError:
             raise ValueError(f"--weights: {item!r}: {value!r} is not a number") from None
+        if not (np.isfinite(w) and w >= 0):
+            raise ValueError(f"--weights: weights must be finite and ≥ 0; {w:.4g} for "
+                             f"{name!r}")
     return weights

@@ -18,10 +18,17 @@ from jaxintent.config import add_config_arguments
 
 def configure(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="gesture_command", metavar="ACTION", required=True)
-    plot = sub.add_parser("plot", help="figure of the learned primitives and a conditioned "
-                          "robot trajectory")
-    evaluate = sub.add_parser("evaluate", help="accuracy, mean entropy and score difference "
-                              "on the test reaches")
+    plot = sub.add_parser(
+        "plot", help="figure of the learned primitives and a conditioned robot trajectory",
+        description="Fit the interaction-primitive mixture (one probabilistic movement "
+        "primitive over human wrist and robot joints per intention) on the demonstrations "
+        "and draw it: the human primitives with their demonstrations, and the robot "
+        "handovers conditioned on observed reaches of one intention.")
+    evaluate = sub.add_parser(
+        "evaluate", help="accuracy, mean entropy and score difference on the test reaches",
+        description="Fit the interaction-primitive mixture on the demonstrations and "
+        "classify the test reaches by their intention: print the accuracy, the mean "
+        "entropy (nats) and the mean score difference of the predicted distributions.")
     for p in (plot, evaluate):
         p.add_argument("--data", type=Path, default=None,
                        help="a dataset directory (default: generate reaches from the config)")

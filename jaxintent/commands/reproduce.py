@@ -6,13 +6,18 @@ import argparse
 import sys
 from pathlib import Path
 
+from jaxintent.commands.world import check_out
 from jaxintent.config import add_config_arguments
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     add_config_arguments(parser, example="speech.epochs=5")
     parser.add_argument("--out", type=Path, default=None,
-                        help="output directory (default: runs/<config name>)")
+                        help="output directory (default: runs/<config name>); must not exist "
+                        "or be empty unless --overwrite")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="write into an existing, non-empty output directory, replacing "
+                        "the files of an earlier run")
     parser.add_argument("--data", type=Path, default=None,
                         help="a dataset directory to use instead of generating the "
                         "simulated kitchen (see README: dataset format)")
@@ -39,16 +44,17 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 1
     name = Path(str(args.config)).stem
+    default = name if args.seeds == 1 else f"{name}-seeds{args.seeds}"
+    out = args.out or Path("runs") / default
     try:
+        check_out(out, args.overwrite, "replace its results")
         if args.seeds == 1:
-            out = args.out or Path("runs") / name
             print(summary(reproduce.run(config, out, data=args.data,
                                         progress=not args.quiet), out))
         else:
             from jaxintent import replicate
 
             first = config.seed if args.first_seed is None else args.first_seed
-            out = args.out or Path("runs") / f"{name}-seeds{args.seeds}"
             result = replicate.run_seeds(config, out, range(first, first + args.seeds),
                                          data=args.data, progress=not args.quiet)
             print(f"{out}: {len(result['seeds'])} seeds, {result['timing_s']['total']:.0f} s; "
@@ -60,17 +66,24 @@ def run(args: argparse.Namespace) -> int:
 
 
 def summary(results, out) -> str:
-    """A few lines for the terminal: the all-modality fusion and the paper's claims."""
+    """A few lines for the terminal: the all-modality fusion and the paper's claims, each
+    named in words (the report's "Claims" section gives them in full)."""
     full, claims = results.all_fused, results.claims
+    violations = (f" ({', '.join(claims.less_uncertain_violations)})"
+                  if claims.less_uncertain_violations else "")
     return "\n".join([
         f"{out}: {len(results.labels)} test episodes, {results.timing_s['total']:.0f} s",
         f"  all {full.size} modalities fused: accuracy {full.accuracy:.3f}, mean entropy "
         f"{full.entropy_mean:.3f} nats",
-        f"  claims: (a) {_holds(claims.all_fused_at_least_as_accurate_as_every_single)}, "
-        f"(b) {_holds(claims.all_fused_least_uncertain)}, (c) "
-        f"{claims.combinations_more_accurate_than_every_single} of {claims.combinations} "
-        f"combinations beat every single classifier, (d) "
-        f"{_holds(claims.every_combination_less_uncertain_than_its_members)}",
+        "  the paper's claims:",
+        "    (a) all fused at least as accurate as every single classifier: "
+        f"{_holds(claims.all_fused_at_least_as_accurate_as_every_single)}",
+        "    (b) all fused the least uncertain subset: "
+        f"{_holds(claims.all_fused_least_uncertain)}",
+        f"    (c) {claims.combinations_more_accurate_than_every_single} of "
+        f"{claims.combinations} combinations more accurate than every single classifier",
+        "    (d) every combination less uncertain than each of its members: "
+        f"{_holds(claims.every_combination_less_uncertain_than_its_members)}{violations}",
         f"  report: {Path(out) / 'report.md'}"])
 
 

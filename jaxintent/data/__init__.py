@@ -1,5 +1,7 @@
-"""Dataset types, the on-disk format (``save`` / ``load``) and validated WAV I/O."""
+"""Dataset types, the on-disk format (``save`` / ``load``), validated WAV I/O and the
+importer of plain folders of recordings (``from_folders``)."""
 
+from jaxintent.data._import import from_folders
 from jaxintent.data.io import FORMAT_VERSION, check_dataset, load, save, summary
 from jaxintent.data.outputs import ClassifierOutputs, load_outputs, save_outputs
 from jaxintent.data.types import (
@@ -20,6 +22,6 @@ __all__ = [
     "FORMAT_VERSION", "GAZE_RATE", "SAMPLE_RATE", "TRACKER_RATE", "ClassifierOutputs",
     "Dataset", "Episodes", "GazeRecordings", "KeywordClips", "ObjectPlacements", "Reaches",
     "Sentences",
-    "check_dataset", "load", "load_outputs", "read_wav", "save", "save_outputs", "summary",
-    "write_wav",
+    "check_dataset", "from_folders", "load", "load_outputs", "read_wav", "save", "save_outputs",
+    "summary", "write_wav",
 ]

@@ -1,10 +1,13 @@
 """The checks ``check_dataset`` runs on each part, shared by ``save`` and ``load``.
 
-Each raises ``ValueError`` with a message that starts with ``name``, where the part sits
-in the dataset (``"dataset: gesture"``), and says what was expected.
+Each raises ``ValueError`` naming where the field at fault sits, as a ``Where`` words it:
+in memory (``"dataset: gesture.human[2]"``) or, when ``load`` checks what it read, in a
+file (``"<root>/gesture.npz: key 'human'"``), with the first offending index in that array.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 
@@ -16,103 +19,172 @@ from jaxintent.data.types import (
     Reaches,
     Sentences,
 )
+from jaxintent.validation import first_index, index_text
 
 
-def check_labels(labels, k: int, name: str):
+@dataclasses.dataclass(frozen=True)
+class Where:
+    """How errors name the fields of one part of a dataset.
+
+    Attributes:
+      source: ``"dataset"`` (in memory) or the file the part was read from.
+      prefix: in memory, the part's path ending in a dot (``"episodes.gaze."``); in a file,
+        the prefix of its keys (``"gaze_"`` in ``episodes.npz``, ``""`` elsewhere).
+      in_file: whether ``source`` is a file.
+    """
+
+    source: str
+    prefix: str = ""
+    in_file: bool = False
+
+    @classmethod
+    def memory(cls, where: str, part: str) -> Where:
+        return cls(where, f"{part}.")
+
+    def ref(self, field: str) -> str:
+        """The field, without the source: ``episodes.gaze.eye`` or ``key 'gaze_eye'``."""
+        if not self.in_file:
+            return f"{self.prefix}{field}"
+        # One 'labels' key per file serves every modality of an episodes file.
+        return f"key {field if field == 'labels' else self.prefix + field!r}"
+
+    def of(self, field: str) -> str:
+        return f"{self.source}: {self.ref(field)}"
+
+    def item(self, field: str, items, i: int) -> str:
+        """Trajectory ``i`` of the ragged field ``field`` (``items``, its trajectories)."""
+        if not self.in_file:
+            return f"{self.of(field)}[{i}]"
+        start = sum(len(x) for x in items[:i])
+        return f"{self.of(field)} (trajectory {i}: rows {start}:{start + len(items[i])})"
+
+    def entry(self, field: str, items, i: int, index: tuple[int, ...]) -> tuple[str, str]:
+        """(field, position) of entry ``index`` of trajectory ``i`` of a ragged field: in a
+        file, the row of the concatenated array."""
+        if not self.in_file:
+            return f"{self.of(field)}[{i}]", index_text(index)
+        row = sum(len(x) for x in items[:i]) + index[0]
+        return self.of(field), (f"{index_text((row, *index[1:]))} (trajectory {i}, sample "
+                                f"{index[0]})")
+
+
+def check_labels(labels, k: int, where: Where):
     labels = np.asarray(labels)
     if labels.ndim != 1 or labels.dtype.kind not in "iu":
-        raise ValueError(f"{name}: expected [N] integer intention indices, got "
+        raise ValueError(f"{where.of('labels')}: expected [N] integer intention indices, got "
                          f"{labels.dtype} {labels.shape}")
-    if labels.size and (labels.min() < 0 or labels.max() >= k):
-        raise ValueError(f"{name}: intention indices must lie in [0, {k})")
+    bad = (labels < 0) | (labels >= k)
+    if bad.any():
+        i = first_index(bad)
+        raise ValueError(f"{where.of('labels')}: intention indices must lie in [0, {k}); "
+                         f"{labels[i]} at {index_text(i)}")
 
 
-def check_keywords(c: KeywordClips, name: str):
+def check_keywords(c: KeywordClips, where: Where):
     audio = np.asarray(c.audio)
     if audio.dtype != np.int16 or audio.ndim != 2 or audio.shape[1] != SAMPLE_RATE:
-        raise ValueError(f"{name}.audio: expected [N, {SAMPLE_RATE}] int16 (1 s at "
+        raise ValueError(f"{where.of('audio')}: expected [N, {SAMPLE_RATE}] int16 (1 s at "
                          f"{SAMPLE_RATE} Hz), got {audio.dtype} {audio.shape}")
     if not len(c.words) == len(c.speakers) == len(audio):
-        raise ValueError(f"{name}: audio, words and speakers must have the same length, got "
+        raise ValueError(f"{where.source}: {where.ref('audio')}, {where.ref('words')} and "
+                         f"{where.ref('speakers')} must have the same length, got "
                          f"{len(audio)}, {len(c.words)}, {len(c.speakers)}")
     noise = np.asarray(c.noise)
     if noise.dtype != np.int16 or noise.ndim != 2 or (len(noise) and noise.shape[1]
                                                         < SAMPLE_RATE):
-        raise ValueError(f"{name}.noise: expected [B, L ≥ {SAMPLE_RATE}] int16, got "
+        raise ValueError(f"{where.of('noise')}: expected [B, L ≥ {SAMPLE_RATE}] int16, got "
                          f"{noise.dtype} {noise.shape}")
     if len(c.noise_kinds) != len(noise):
-        raise ValueError(f"{name}.noise_kinds: expected {len(noise)} entries, got "
+        raise ValueError(f"{where.of('noise_kinds')}: expected {len(noise)} entries, got "
                          f"{len(c.noise_kinds)}")
 
 
-def check_sentences(s: Sentences, name: str):
+def check_sentences(s: Sentences, where: Where):
     if not len(s.audio) == len(s.texts) == len(s.speakers):
-        raise ValueError(f"{name}: audio, texts and speakers must have the same length")
+        raise ValueError(f"{where.source}: {where.ref('audio')}, {where.ref('texts')} and "
+                         f"{where.ref('speakers')} must have the same length, got "
+                         f"{len(s.audio)}, {len(s.texts)}, {len(s.speakers)}")
     for i, a in enumerate(s.audio):
         a = np.asarray(a)
         if a.dtype != np.int16 or a.ndim != 1 or len(a) == 0:
-            raise ValueError(f"{name}.audio[{i}]: expected a non-empty [T] int16 waveform, "
-                             f"got {a.dtype} {a.shape}")
+            raise ValueError(f"{where.of('audio')}[{i}]: expected a non-empty [T] int16 "
+                             f"waveform, got {a.dtype} {a.shape}")
 
 
-def check_reaches(r: Reaches, k: int, name: str, *, robot_required: bool):
-    check_labels(r.labels, k, f"{name}.labels")
+def check_reaches(r: Reaches, k: int, where: Where, *, robot_required: bool):
+    check_labels(r.labels, k, where)
     if len(r.human) != len(r.labels):
-        raise ValueError(f"{name}.human: {len(r.human)} trajectories for {len(r.labels)} labels")
+        raise ValueError(f"{where.of('human')}: {len(r.human)} trajectories for "
+                         f"{len(r.labels)} labels ({where.ref('labels')})")
     if not r.sample_rate > 0:
-        raise ValueError(f"{name}.sample_rate: must be positive, got {r.sample_rate}")
-    for i, h in enumerate(r.human):
-        _check_trajectory(h, 3, f"{name}.human[{i}]", "wrist positions (m)")
+        raise ValueError(f"{where.of('sample_rate')}: must be positive, got {r.sample_rate}")
+    for i in range(len(r.human)):
+        _check_trajectory(r.human, i, 3, where, "human", "wrist positions (m)")
     if r.robot is None:
         if robot_required:
-            raise ValueError(f"{name}.robot: training reaches need paired robot "
-                             "demonstrations [T, 7]")
+            raise ValueError(f"{where.of('robot')}: missing; training reaches need paired "
+                             "robot demonstrations [T, 7]")
         return
     if len(r.robot) != len(r.human):
-        raise ValueError(f"{name}.robot: {len(r.robot)} demonstrations for {len(r.human)} "
-                         "human trajectories")
-    for i, q in enumerate(r.robot):
-        _check_trajectory(q, 7, f"{name}.robot[{i}]", "joint angles (rad)")
+        raise ValueError(f"{where.of('robot')}: {len(r.robot)} demonstrations for "
+                         f"{len(r.human)} human trajectories ({where.ref('human')})")
+    for i in range(len(r.robot)):
+        _check_trajectory(r.robot, i, 7, where, "robot", "joint angles (rad)")
 
 
-def _check_trajectory(x, width: int, name: str, what: str):
-    x = np.asarray(x)
-    if x.ndim != 2 or x.shape[1] != width or x.shape[0] < 2:
-        raise ValueError(f"{name}: expected [T ≥ 2, {width}] {what}, got shape {x.shape}")
-    if not np.isfinite(x).all():
-        bad = int(np.nonzero(~np.isfinite(x).all(1))[0][0])
-        raise ValueError(f"{name}: NaN or inf at sample {bad}; trajectories must be finite "
-                         "(interpolate tracker dropouts first)")
+def _check_trajectory(items, i: int, width: int, where: Where, field: str, what: str):
+    x = np.asarray(items[i])
+    if x.ndim != 2 or x.shape[1] != width or x.shape[0] < 2 or x.dtype.kind not in "iuf":
+        raise ValueError(f"{where.item(field, items, i)}: expected [T ≥ 2, {width}] {what} "
+                         f"as numbers, got {x.dtype} {x.shape}")
+    bad = ~np.isfinite(x)
+    if bad.any():
+        index = first_index(bad)
+        name, at = where.entry(field, items, i, index)
+        raise ValueError(f"{name}: {_nan_or_inf(x[index])} at {at}; trajectories must be "
+                         "finite (interpolate tracker dropouts first)")
 
 
-def check_gaze(g: GazeRecordings, k: int, name: str):
-    check_labels(g.labels, k, f"{name}.labels")
+def check_gaze(g: GazeRecordings, k: int, where: Where):
+    check_labels(g.labels, k, where)
     d, e = np.asarray(g.directions), np.asarray(g.eye)
-    if d.ndim != 3 or d.shape[-1] != 3:
-        raise ValueError(f"{name}.directions: expected [N, T, 3] gaze directions, got {d.shape}")
-    if e.shape != d.shape:
-        raise ValueError(f"{name}.eye: expected eye positions of the directions' shape "
-                         f"{d.shape}, got {e.shape}")
+    if d.ndim != 3 or d.shape[-1] != 3 or d.dtype.kind not in "iuf":
+        raise ValueError(f"{where.of('directions')}: expected [N, T, 3] gaze directions as "
+                         f"numbers, got {d.dtype} {d.shape}")
+    if e.shape != d.shape or e.dtype.kind not in "iuf":
+        raise ValueError(f"{where.of('eye')}: expected eye positions as numbers, of the "
+                         f"directions' shape {d.shape}, got {e.dtype} {e.shape}")
     if len(d) != len(g.labels):
-        raise ValueError(f"{name}: {len(d)} recordings for {len(g.labels)} labels")
-    if np.isinf(d).any() or np.isinf(e).any():
-        raise ValueError(f"{name}: inf in directions or eye positions (dropouts are NaN)")
+        raise ValueError(f"{where.of('directions')}: {len(d)} recordings for "
+                         f"{len(g.labels)} labels ({where.ref('labels')})")
+    for field, x in (("directions", d), ("eye", e)):
+        if np.isinf(x).any():
+            i = first_index(np.isinf(x))
+            raise ValueError(f"{where.of(field)}: inf at {index_text(i)}; mark dropouts "
+                             "with NaN")
     if not g.sample_rate > 0:
-        raise ValueError(f"{name}.sample_rate: must be positive, got {g.sample_rate}")
+        raise ValueError(f"{where.of('sample_rate')}: must be positive, got {g.sample_rate}")
 
 
-def check_objects(o: ObjectPlacements, k: int, n_objects: int, name: str):
-    check_labels(o.labels, k, f"{name}.labels")
+def check_objects(o: ObjectPlacements, k: int, n_objects: int, where: Where):
+    check_labels(o.labels, k, where)
     p = np.asarray(o.positions)
-    if p.ndim != 3 or p.shape[1:] != (n_objects, 3):
-        raise ValueError(f"{name}.positions: expected [N, {n_objects}, 3] (one position per "
-                         f"scene object), got {p.shape}")
+    if p.ndim != 3 or p.shape[1:] != (n_objects, 3) or p.dtype.kind not in "iuf":
+        raise ValueError(f"{where.of('positions')}: expected [N, {n_objects}, 3] numbers "
+                         f"(one position per scene object), got {p.dtype} {p.shape}")
     if len(p) != len(o.labels):
-        raise ValueError(f"{name}: {len(p)} placements for {len(o.labels)} labels")
-    if not np.isfinite(p).all():
-        raise ValueError(f"{name}.positions: NaN or inf; positions must be finite (mark an "
-                         "undetected object with present=False instead)")
+        raise ValueError(f"{where.of('positions')}: {len(p)} placements for "
+                         f"{len(o.labels)} labels ({where.ref('labels')})")
+    bad = ~np.isfinite(p)
+    if bad.any():
+        i = first_index(bad)
+        raise ValueError(f"{where.of('positions')}: {_nan_or_inf(p[i])} at {index_text(i)}; "
+                         "positions must be finite (mark an undetected object with "
+                         "present=False instead)")
     if np.asarray(o.present).shape != p.shape[:2]:
-        raise ValueError(f"{name}.present: expected [N, {n_objects}] bool, got "
+        raise ValueError(f"{where.of('present')}: expected [N, {n_objects}] bool, got "
                          f"{np.asarray(o.present).shape}")
 
+
+def _nan_or_inf(value) -> str:
+    return "NaN" if np.isnan(value) else "inf"

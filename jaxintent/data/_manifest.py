@@ -45,12 +45,19 @@ def read_manifest(root: Path) -> tuple[dict[str, Any], Scenario]:
       ValueError: naming the manifest and the field at fault.
     """
     manifest_path = root / MANIFEST
+    if not root.exists():
+        raise ValueError(f"{root}: does not exist")
+    if not root.is_dir():
+        raise ValueError(f"{root}: is a file; a dataset is a directory with a {MANIFEST}")
     if not manifest_path.is_file():
         raise ValueError(f"{root}: not a jaxintent dataset (no {MANIFEST})")
     try:
         manifest = json.loads(manifest_path.read_text())
     except json.JSONDecodeError as e:
         raise ValueError(f"{manifest_path}: not valid JSON ({e})") from None
+    if not isinstance(manifest, dict):
+        raise ValueError(f"{manifest_path}: expected a JSON object, got "
+                         f"{type(manifest).__name__}")
     missing = [f for f in REQUIRED_FIELDS if f not in manifest]
     if missing:
         raise ValueError(f"{manifest_path}: missing fields {missing} (required: "
@@ -66,6 +73,10 @@ def read_manifest(root: Path) -> tuple[dict[str, Any], Scenario]:
         scenario = Scenario.from_dict(manifest["scenario"])
     except (ValueError, KeyError, TypeError) as e:
         raise ValueError(f"{manifest_path}: field 'scenario': {e}") from None
+    for field in ("sample_rates", "parts"):
+        if not isinstance(manifest[field], dict):
+            raise ValueError(f"{manifest_path}: field {field!r} must be an object, got "
+                             f"{type(manifest[field]).__name__}")
     rate = manifest["sample_rates"].get("speech", SAMPLE_RATE)
     if rate != SAMPLE_RATE:
         raise ValueError(f"{manifest_path}: sample_rates.speech must be {SAMPLE_RATE}, got "

@@ -11,8 +11,9 @@ from typing import Any
 
 import numpy as np
 
+from jaxintent.data._checks import Where
 from jaxintent.data._manifest import MANIFEST
-from jaxintent.data._npz import read_npz, require, split_ragged, write_npz
+from jaxintent.data._npz import read_npz, require, scalar, split_ragged, write_npz
 from jaxintent.data.types import (
     SAMPLE_RATE,
     Episodes,
@@ -99,42 +100,69 @@ def _write_wav_file(path: Path, audio: np.ndarray):
 # --- reading --------------------------------------------------------------------------
 
 class Loader:
-    """Reads each part, naming the file at fault in every error."""
+    """Reads each part, naming the file at fault, and the key in it, in every error."""
 
     def __init__(self, root: Path, scenario: Scenario):
         self.root, self.scenario = root, scenario
 
     def _entry(self, entry: dict, field: str, where: str) -> Any:
-        if field not in entry:
+        if not isinstance(entry, dict) or field not in entry:
             raise ValueError(f"{self.root / MANIFEST}: {where} is missing field {field!r}")
         return entry[field]
 
+    def _file(self, entry: dict, where: str) -> str:
+        rel = self._entry(entry, "file", where)
+        if not isinstance(rel, str) or not rel:
+            raise ValueError(f"{self.root / MANIFEST}: {where}: field 'file' must be a path "
+                             f"relative to the dataset directory, got {rel!r}")
+        return rel
+
+    def where(self, parts: dict, part: str) -> Where:
+        """How errors name ``part`` (``"gaze"``, ``"episodes.gaze"``) of the loaded dataset:
+        by the file it was read from and the keys in it."""
+        split, _, modality = part.partition(".")
+        if split == "keywords" or modality == "speech":
+            # Speech is a list of WAV files in the manifest, each checked as it is read.
+            sentences = ".sentences" if modality else ""
+            return Where.memory(str(self.root / MANIFEST), f"parts.{split}{sentences}")
+        file = str(self.root / parts[split]["file"])
+        return Where(file, f"{modality}_" if modality else "", in_file=True)
+
     def _labels(self, arrays: dict, key: str, path: str) -> np.ndarray:
         names = require(arrays, key, path)
-        try:
-            return np.asarray([self.scenario.intention_index(str(n)) for n in names], np.int32)
-        except ValueError as e:
-            raise ValueError(f"{path}: field {key!r}: {e}") from None
+        if names.ndim != 1 or names.dtype.kind != "U":
+            raise ValueError(f"{path}: key {key!r}: expected [N] intention names, got dtype "
+                             f"{names.dtype} and shape {names.shape}")
+        index = {name: i for i, name in enumerate(self.scenario.intention_names)}
+        for i, name in enumerate(names.tolist()):
+            if name not in index:
+                raise ValueError(f"{path}: key {key!r}: unknown intention {name!r} at {i}; "
+                                 f"this scenario has {list(index)}")
+        return np.asarray([index[name] for name in names.tolist()], np.int32)
 
     def keywords(self, entry: dict) -> KeywordClips:
         where = "parts.keywords"
         clips = self._entry(entry, "clips", where)
         noise = self._entry(entry, "noise", where)
         audio, words, speakers = [], [], []
-        for c in clips:
-            rel = self._entry(c, "file", f"{where}.clips[]")
-            audio.append(read_wav(self.root / rel))
-            words.append(str(self._entry(c, "word", f"{where}.clips[] ({rel})")))
-            speakers.append(str(self._entry(c, "speaker", f"{where}.clips[] ({rel})")))
-        noise_audio, kinds = [], []
-        for n in noise:
-            rel = self._entry(n, "file", f"{where}.noise[]")
-            noise_audio.append(read_wav(self.root / rel))
-            kinds.append(str(self._entry(n, "kind", f"{where}.noise[] ({rel})")))
-        for rel, a in zip((c["file"] for c in clips), audio, strict=True):
+        for i, c in enumerate(clips):
+            rel = self._file(c, f"{where}.clips[{i}]")
+            a = read_wav(self.root / rel)
             if len(a) != SAMPLE_RATE:
                 raise ValueError(f"{self.root / rel}: keyword clips must be exactly 1 s "
                                  f"({SAMPLE_RATE} samples), got {len(a)}")
+            audio.append(a)
+            words.append(str(self._entry(c, "word", f"{where}.clips[{i}] ({rel})")))
+            speakers.append(str(self._entry(c, "speaker", f"{where}.clips[{i}] ({rel})")))
+        noise_audio, kinds = [], []
+        for i, n in enumerate(noise):
+            rel = self._file(n, f"{where}.noise[{i}]")
+            a = read_wav(self.root / rel)
+            if len(a) < SAMPLE_RATE:
+                raise ValueError(f"{self.root / rel}: noise recordings must last at least 1 s "
+                                 f"({SAMPLE_RATE} samples), got {len(a)}")
+            noise_audio.append(a)
+            kinds.append(str(self._entry(n, "kind", f"{where}.noise[{i}] ({rel})")))
         lengths = {len(a) for a in noise_audio}
         length = min(lengths) if lengths else SAMPLE_RATE
         return KeywordClips(
@@ -146,7 +174,7 @@ class Loader:
             noise_kinds=np.asarray(kinds, dtype=str))
 
     def reaches(self, entry: dict, arrays=None, prefix: str = "", labels=None) -> Reaches:
-        rel = self._entry(entry, "file", "parts.gesture")
+        rel = self._file(entry, "parts.gesture")
         path = str(self.root / rel)
         arrays = read_npz(self.root / rel) if arrays is None else arrays
         human = split_ragged(arrays, f"{prefix}human", path, 3)
@@ -154,36 +182,44 @@ class Loader:
                  if f"{prefix}robot" in arrays else None)
         return Reaches(human=human, robot=robot,
                        labels=self._labels(arrays, "labels", path) if labels is None else labels,
-                       sample_rate=float(require(arrays, f"{prefix}sample_rate", path)))
+                       sample_rate=scalar(arrays, f"{prefix}sample_rate", path))
 
     def gaze(self, entry: dict, arrays=None, prefix: str = "", labels=None) -> GazeRecordings:
-        rel = self._entry(entry, "file", "parts.gaze")
+        rel = self._file(entry, "parts.gaze")
         path = str(self.root / rel)
         arrays = read_npz(self.root / rel) if arrays is None else arrays
         return GazeRecordings(
             directions=require(arrays, f"{prefix}directions", path),
             eye=require(arrays, f"{prefix}eye", path),
             labels=self._labels(arrays, "labels", path) if labels is None else labels,
-            sample_rate=float(require(arrays, f"{prefix}sample_rate", path)))
+            sample_rate=scalar(arrays, f"{prefix}sample_rate", path))
 
     def objects(self, entry: dict, arrays=None, prefix: str = "", labels=None
                 ) -> ObjectPlacements:
-        rel = self._entry(entry, "file", "parts.objects")
+        rel = self._file(entry, "parts.objects")
         path = str(self.root / rel)
         arrays = read_npz(self.root / rel) if arrays is None else arrays
+        present = require(arrays, f"{prefix}present", path)
+        if present.dtype.kind != "b":
+            raise ValueError(f"{path}: key {prefix + 'present'!r}: expected bool, got dtype "
+                             f"{present.dtype}")
         return ObjectPlacements(
-            positions=require(arrays, f"{prefix}positions", path),
-            present=require(arrays, f"{prefix}present", path).astype(bool),
+            positions=require(arrays, f"{prefix}positions", path), present=present,
             labels=self._labels(arrays, "labels", path) if labels is None else labels)
 
-    def episodes(self, entry: dict) -> Episodes:
-        rel = self._entry(entry, "file", "parts.episodes")
+    def episodes(self, entry: dict, split: str) -> Episodes:
+        where = f"parts.{split}"
+        rel = self._file(entry, where)
         path = str(self.root / rel)
         arrays = read_npz(self.root / rel)
         labels = self._labels(arrays, "labels", path)
-        sentences = self._entry(entry, "sentences", "parts.episodes")
-        audio = tuple(read_wav(self.root / self._entry(s, "file", "sentences[]"))
-                      for s in sentences)
+        sentences = self._entry(entry, "sentences", where)
+        if len(sentences) != len(labels):
+            raise ValueError(f"{self.root / MANIFEST}: {where}.sentences lists "
+                             f"{len(sentences)} sentences, {path}: key 'labels' has "
+                             f"{len(labels)} episodes; every episode needs one")
+        audio = tuple(read_wav(self.root / self._file(s, f"{where}.sentences[{i}]"))
+                      for i, s in enumerate(sentences))
         speech = Sentences(
             audio=audio,
             texts=np.asarray([str(s.get("text", "")) for s in sentences], dtype=str),
@@ -194,4 +230,3 @@ class Loader:
             gesture=self.reaches(e, arrays, "gesture_", labels),
             gaze=self.gaze(e, arrays, "gaze_", labels),
             objects=self.objects(e, arrays, "objects_", labels))
-

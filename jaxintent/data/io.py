@@ -15,9 +15,10 @@ Layout (every path relative to the dataset directory)::
 WAVs are mono 16-bit PCM at 16 kHz. In ``.npz`` files ragged trajectories are stored
 concatenated with a ``*_lengths`` array, and labels as intention names, so a dataset does
 not depend on the order of intentions. Every part is optional. ``load`` checks everything
-and raises ``ValueError`` naming the file, the field and the expected form; ``save`` runs
-the same checks before writing and writes atomically (a temporary directory, then a
-rename), so a failed write never leaves half a dataset.
+and raises ``ValueError`` naming the file, the key in it (or the manifest's field), the
+first offending index and the expected form; ``save`` runs the same checks before writing
+and writes atomically (a temporary directory, then a rename), so a failed write never
+leaves half a dataset.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from jaxintent.data._manifest import REQUIRED_FIELDS as REQUIRED_FIELDS
 from jaxintent.data._npz import write_npz
 from jaxintent.data.types import Dataset
 
-# FORMAT, FORMAT_VERSION and REQUIRED_FIELDS (and write_npz, used by outputs.py) stay
+# FORMAT, FORMAT_VERSION and REQUIRED_FIELDS (and write_npz) stay
 # importable from here: they were defined in this module before it was split.
 
 # --- saving ---------------------------------------------------------------------------
@@ -113,7 +114,9 @@ def load(path: str | Path) -> Dataset:
     """Loads and checks a dataset directory written by ``save`` (or by hand, see README).
 
     Raises:
-      ValueError: naming the file, the field and the expected form.
+      ValueError: naming the file, the key in it (or the manifest's field), the first
+        offending index and the expected form, e.g. ``"<path>/objects.npz: key
+        'positions': NaN at (3, 1, 0); ..."``.
     """
     root = Path(path)
     manifest, scenario = _manifest.read_manifest(root)
@@ -125,11 +128,11 @@ def load(path: str | Path) -> Dataset:
         gesture=loader.reaches(parts["gesture"]) if "gesture" in parts else None,
         gaze=loader.gaze(parts["gaze"]) if "gaze" in parts else None,
         objects=loader.objects(parts["objects"]) if "objects" in parts else None,
-        episodes=loader.episodes(parts["episodes"]) if "episodes" in parts else None,
-        calibration=loader.episodes(parts["calibration"]) if "calibration" in parts else None,
+        **{field: loader.episodes(parts[field], field) if field in parts else None
+           for field in EPISODE_SPLITS},
         provenance=manifest.get("provenance", {}),
     )
-    check_dataset(dataset, where=str(root))
+    _check(dataset, lambda part: loader.where(parts, part))
     return dataset
 
 
@@ -139,37 +142,48 @@ def check_dataset(d: Dataset, *, where: str = "dataset") -> None:
     """Checks shapes, finiteness, labels and sample rates of every part of ``d``.
 
     Raises:
-      ValueError: ``"<where>: <part>.<field>: <problem>; expected <form>"``.
+      ValueError: ``"<where>: <part>.<field>: <problem>; expected <form>"``, with the first
+        offending index, e.g. ``"dataset: objects.positions: NaN at (3, 1, 0); ..."``.
     """
+    _check(d, lambda part: _checks.Where.memory(where, part))
+
+
+def _check(d: Dataset, place: Callable[[str], _checks.Where]) -> None:
+    """The checks of ``check_dataset``, each part named by ``place(part)`` (``"gaze"``,
+    ``"episodes"``, ``"episodes.gaze"``, ...): in memory, or in the file it was read from."""
     k = d.scenario.num_intentions
     n_objects = len(d.scenario.objects)
     if d.keywords is not None:
-        _checks.check_keywords(d.keywords, f"{where}: keywords")
+        _checks.check_keywords(d.keywords, place("keywords"))
     if d.gesture is not None:
-        _checks.check_reaches(d.gesture, k, f"{where}: gesture", robot_required=True)
+        _checks.check_reaches(d.gesture, k, place("gesture"), robot_required=True)
     if d.gaze is not None:
-        _checks.check_gaze(d.gaze, k, f"{where}: gaze")
+        _checks.check_gaze(d.gaze, k, place("gaze"))
     if d.objects is not None:
-        _checks.check_objects(d.objects, k, n_objects, f"{where}: objects")
+        _checks.check_objects(d.objects, k, n_objects, place("objects"))
     for field in EPISODE_SPLITS:
         e = getattr(d, field)
         if e is None:
             continue
-        name = f"{where}: {field}"
-        _checks.check_labels(e.labels, k, f"{name}.labels")
+        episode = place(field)
+        _checks.check_labels(e.labels, k, episode)
         n = len(e.labels)
-        _checks.check_reaches(e.gesture, k, f"{name}.gesture", robot_required=False)
-        _checks.check_gaze(e.gaze, k, f"{name}.gaze")
-        _checks.check_objects(e.objects, k, n_objects, f"{name}.objects")
-        _checks.check_sentences(e.speech, f"{name}.speech")
-        for part, m in (("speech", len(e.speech.audio)), ("gesture", len(e.gesture.human)),
-                        ("gaze", len(e.gaze.directions)), ("objects", len(e.objects.positions))):
+        _checks.check_reaches(e.gesture, k, place(f"{field}.gesture"), robot_required=False)
+        _checks.check_gaze(e.gaze, k, place(f"{field}.gaze"))
+        _checks.check_objects(e.objects, k, n_objects, place(f"{field}.objects"))
+        _checks.check_sentences(e.speech, place(f"{field}.speech"))
+        for part, key, m in (("speech", "audio", len(e.speech.audio)),
+                             ("gesture", "human", len(e.gesture.human)),
+                             ("gaze", "directions", len(e.gaze.directions)),
+                             ("objects", "positions", len(e.objects.positions))):
             if m != n:
-                raise ValueError(f"{name}.{part}: has {m} episodes, labels have {n}; every "
-                                 "modality needs one recording per episode")
+                raise ValueError(f"{place(f'{field}.{part}').of(key)}: has {m} episodes, "
+                                 f"{episode.ref('labels')} has {n}; every modality needs "
+                                 "one recording per episode")
         for part in ("gesture", "gaze", "objects"):
             if not np.array_equal(getattr(e, part).labels, e.labels):
-                raise ValueError(f"{name}.{part}.labels: differ from the episode labels")
+                raise ValueError(f"{place(f'{field}.{part}').of('labels')}: differ from the "
+                                 f"episode labels ({episode.ref('labels')})")
 
 
 def summary(d: Dataset) -> str:

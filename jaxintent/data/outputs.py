@@ -31,12 +31,11 @@ Labels are stored as names, so a file survives a reordering of the scenario's in
 from __future__ import annotations
 
 import dataclasses
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
-from jaxintent.data.io import write_npz
+from jaxintent.data._npz import read_npz, write_npz
 from jaxintent.validation import validate_distribution, validate_labels
 
 FORMAT = "jaxintent-classifier-outputs"
@@ -141,44 +140,44 @@ def load_outputs(path: str | Path) -> ClassifierOutputs:
     """Reads and validates classifier outputs written by ``save_outputs`` (or by you).
 
     Raises:
-      ValueError: naming the file and the field at fault (missing, wrong dtype or shape,
-        an unknown intention name, a row that is not a distribution).
+      ValueError: naming the file, the key at fault and, for a bad value, its index (a
+        missing key, wrong dtype or shape, an unknown intention name, a row that is not a
+        distribution); a file that is not an ``.npz`` archive, or holds pickled objects,
+        is refused without being unpickled.
     """
     path = Path(path)
-    if not path.is_file():
+    if not path.is_file() and not path.is_dir():
         raise ValueError(f"{path}: no such file")
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            fields = {f: npz[f] for f in FIELDS if f in npz.files}
-    except (OSError, ValueError, zipfile.BadZipFile) as e:
-        raise ValueError(f"{path}: not a readable .npz of classifier outputs "
-                         f"(fields {list(FIELDS)}): {e}") from None
+    arrays = read_npz(path, what="classifier-outputs file")
+    fields = {f: arrays[f] for f in FIELDS if f in arrays}
     missing = [f for f in FIELDS if f not in fields]
     if missing:
-        raise ValueError(f"{path}: missing field(s) {missing}; a classifier-outputs file "
+        raise ValueError(f"{path}: missing key(s) {missing}; a classifier-outputs file "
                          f"holds {list(FIELDS)}")
     if fields["format"].shape != () or str(fields["format"]) != FORMAT:
-        raise ValueError(f"{path}: field 'format' must be {FORMAT!r}, got "
+        raise ValueError(f"{path}: key 'format' must be {FORMAT!r}, got "
                          f"{fields['format']!r}")
     version = fields["format_version"]
     if version.shape != () or version.dtype.kind not in "iu" or not 1 <= version <= FORMAT_VERSION:
-        raise ValueError(f"{path}: field 'format_version' must be an integer in [1, "
+        raise ValueError(f"{path}: key 'format_version' must be an integer in [1, "
                          f"{FORMAT_VERSION}], got {version!r} (a newer file needs a newer "
                          "jaxintent)")
     for field in ("labels", "modalities", "intentions"):
         if fields[field].dtype.kind != "U" or fields[field].ndim != 1:
-            raise ValueError(f"{path}: field {field!r} must be a 1-D array of names, got "
+            raise ValueError(f"{path}: key {field!r} must be a 1-D array of names, got "
                              f"dtype {fields[field].dtype} and shape {fields[field].shape}")
     intentions = tuple(fields["intentions"].tolist())
     index = {name: i for i, name in enumerate(intentions)}
-    unknown = sorted(set(fields["labels"].tolist()) - set(index))
-    if unknown:
-        raise ValueError(f"{path}: field 'labels' names intentions {unknown} that are not in "
-                         f"field 'intentions' {list(intentions)}")
+    for i, name in enumerate(fields["labels"].tolist()):
+        if name not in index:
+            raise ValueError(f"{path}: key 'labels': intention {name!r} at {i} is not in key "
+                             f"'intentions' {list(intentions)}")
     labels = np.asarray([index[name] for name in fields["labels"].tolist()], np.int32)
     modalities = tuple(fields["modalities"].tolist())
     try:
         return ClassifierOutputs(fields["log_probs"], fields["mask"], labels, modalities,
                                  intentions)
     except ValueError as e:
-        raise ValueError(f"{path}: {str(e).removeprefix('ClassifierOutputs: ')}") from None
+        # The constructor names its fields, which are the file's keys of the same names.
+        message = str(e).removeprefix("ClassifierOutputs: ")
+        raise ValueError(f"{path}: {message.replace('field ', 'key ', 1)}") from None

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxintent.validation import validate_distribution
+from jaxintent.validation import first_problem
 
 
 def read_distribution_table(path: str | Path, *, log: bool = False
@@ -42,9 +42,13 @@ def read_distribution_table(path: str | Path, *, log: bool = False
       log-probabilities), rows in file order.
 
     Raises:
-      ValueError: naming the file, and the row or column at fault.
+      ValueError: naming the file, and the row (modality) and column (intention) of the
+        first bad value, e.g. ``"d.csv: probabilities must be ≥ 0; -0.1 at row 'speech',
+        column 'board'"``.
     """
     path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{path}: is a directory; expected a .csv or .json file")
     if not path.is_file():
         raise ValueError(f"{path}: no such file")
     suffix = path.suffix.lower()
@@ -70,15 +74,25 @@ def read_distribution_table(path: str | Path, *, log: bool = False
             raise ValueError(f"{path}: row {modality!r} must name the intentions of the first "
                              f"row {list(intentions)}; missing {missing}, extra {extra}")
         for k, name in enumerate(intentions):
-            v = row[name]
-            try:
-                values[i, k] = float(v)
-            except (TypeError, ValueError):
-                raise ValueError(f"{path}: row {modality!r}, column {name!r}: expected a "
-                                 f"number, got {v!r}") from None
-    for i, modality in enumerate(modalities):
-        validate_distribution(values[i], log=log, name=f"{path}: row {modality!r}")
+            values[i, k] = _number(row[name], path, modality, name)
+    problem = first_problem(values, log=log)
+    if problem is not None:
+        at = f"row {modalities[problem.index[0]]!r}"
+        if not problem.row:
+            at += f", column {intentions[problem.index[1]]!r}"
+        raise ValueError(f"{path}: {problem.text(at)}")
     return modalities, intentions, values
+
+
+def _number(v, path: Path, modality: str, intention: str) -> float:
+    # JSON true/false would otherwise pass as 1 and 0.
+    try:
+        if isinstance(v, bool):
+            raise TypeError
+        return float(v)
+    except (TypeError, ValueError):
+        raise ValueError(f"{path}: expected a number; {v!r} at row {modality!r}, column "
+                         f"{intention!r}") from None
 
 
 def _read_csv(path: Path) -> list[tuple[str, dict]]:
@@ -91,6 +105,15 @@ def _read_csv(path: Path) -> list[tuple[str, dict]]:
         if len(header) < 2 or header[0].lower() != "modality":
             raise ValueError(f"{path}: the header must be 'modality,<intention>,...', got "
                              f"{','.join(header)!r}")
+        seen: dict[str, int] = {}
+        for column, name in enumerate(header[1:], start=2):
+            if not name:
+                raise ValueError(f"{path}: column {column} of the header names no intention")
+            if name in seen:
+                raise ValueError(f"{path}: column {name!r} appears twice in the header "
+                                 f"(columns {seen[name]} and {column}); each intention "
+                                 "needs exactly one column")
+            seen[name] = column
         rows = []
         for line, record in enumerate(reader, start=2):
             record = [r.strip() for r in record]
@@ -104,8 +127,16 @@ def _read_csv(path: Path) -> list[tuple[str, dict]]:
 
 
 def _read_json(path: Path) -> list[tuple[str, dict]]:
+    def unique(pairs):
+        # json.loads would keep the last of two equal names silently.
+        keys = [k for k, _ in pairs]
+        repeated = sorted({k for k in keys if keys.count(k) > 1})
+        if repeated:
+            raise ValueError(f"{path}: names repeat within one object: {repeated}")
+        return dict(pairs)
+
     try:
-        data = json.loads(path.read_text())
+        data = json.loads(path.read_text(), object_pairs_hook=unique)
     except json.JSONDecodeError as e:
         raise ValueError(f"{path}: not valid JSON ({e})") from None
     if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):

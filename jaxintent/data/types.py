@@ -39,6 +39,15 @@ class KeywordClips:
     noise: np.ndarray
     noise_kinds: np.ndarray
 
+    def __repr__(self) -> str:
+        return _short(self, lambda: (
+            f"{_count(len(self.audio), 'clip')} {_shape(self.audio)} of "
+            f"{_count(len(set(np.asarray(self.words).tolist())), 'word')}, "
+            f"{_count(len(set(np.asarray(self.speakers).tolist())), 'speaker')} "
+            f"({_names(self.speakers)}), "
+            f"{_count(len(self.noise), 'noise recording')} {_shape(self.noise)} "
+            f"({_names(self.noise_kinds)})"))
+
 
 @dataclasses.dataclass(frozen=True)
 class Sentences:
@@ -53,6 +62,12 @@ class Sentences:
     audio: tuple[np.ndarray, ...]
     texts: np.ndarray
     speakers: np.ndarray
+
+    def __repr__(self) -> str:
+        return _short(self, lambda: (
+            f"{_count(len(self.audio), 'sentence')}{_durations(self.audio, SAMPLE_RATE)}, "
+            f"{_count(len(set(np.asarray(self.speakers).tolist())), 'speaker')} "
+            f"({_names(self.speakers)})"))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,6 +87,15 @@ class Reaches:
     labels: np.ndarray
     sample_rate: float = TRACKER_RATE
 
+    def __repr__(self) -> str:
+        def body():
+            robot = ("no robot demonstrations" if self.robot is None else
+                     f"{_count(len(self.robot), 'robot demonstration')} [T, 7]")
+            return (f"{_count(len(self.human), 'reach')}"
+                    f"{_durations(self.human, self.sample_rate)} [T, 3] at "
+                    f"{self.sample_rate:g} Hz, {robot}, {_labels(self.labels)}")
+        return _short(self, body)
+
 
 @dataclasses.dataclass(frozen=True)
 class GazeRecordings:
@@ -90,6 +114,14 @@ class GazeRecordings:
     labels: np.ndarray
     sample_rate: float = GAZE_RATE
 
+    def __repr__(self) -> str:
+        def body():
+            d = np.asarray(self.directions)
+            lost = np.isnan(d).any(-1).mean() if d.size else 0.0
+            return (f"{_count(len(d), 'recording')} {_shape(d)} at {self.sample_rate:g} Hz, "
+                    f"{100 * lost:.1f} % dropouts, {_labels(self.labels)}")
+        return _short(self, body)
+
 
 @dataclasses.dataclass(frozen=True)
 class ObjectPlacements:
@@ -106,6 +138,14 @@ class ObjectPlacements:
     positions: np.ndarray
     present: np.ndarray
     labels: np.ndarray
+
+    def __repr__(self) -> str:
+        def body():
+            present = np.asarray(self.present)
+            share = present.mean() if present.size else 0.0
+            return (f"{_count(len(self.positions), 'scene')} {_shape(self.positions)}, "
+                    f"{100 * share:.0f} % of objects present, {_labels(self.labels)}")
+        return _short(self, body)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -125,6 +165,14 @@ class Episodes:
     gesture: Reaches
     gaze: GazeRecordings
     objects: ObjectPlacements
+
+    def __repr__(self) -> str:
+        def body():
+            parts = (f"  {name}: {getattr(self, name)!r}"
+                     for name in ("speech", "gesture", "gaze", "objects"))
+            return (f"{_count(len(self.labels), 'episode')}, {_labels(self.labels)}\n"
+                    + "\n".join(parts) + "\n")
+        return _short(self, body)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,3 +194,79 @@ class Dataset:
     episodes: Episodes | None = None
     calibration: Episodes | None = None
     provenance: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        """What ``summary`` says (``jaxintent world generate`` prints it), not the arrays;
+        ``print(dataset.gaze)`` and the like give each part's shapes."""
+        from jaxintent.data.io import summary  # io imports this module
+
+        def body():
+            try:
+                lines = summary(self).splitlines()
+            except Exception:  # malformed parts: their own summaries say what they hold
+                lines = [f"{f.name}: {getattr(self, f.name)!r}"
+                         for f in dataclasses.fields(self)[1:-1]
+                         if getattr(self, f.name) is not None]
+            if self.provenance:
+                lines.append("provenance: " + ", ".join(
+                    f"{k}={_brief(v)}" for k, v in self.provenance.items()))
+            return "\n" + "".join(f"  {line}\n" for line in "\n".join(lines).splitlines())
+        return _short(self, body)
+
+
+# --- summaries (``__repr__``): counts and shapes, never the arrays ---------------------
+
+def _short(obj, body) -> str:
+    """``Type(<body>)``; a part too malformed to summarise still prints its field shapes."""
+    try:
+        text = body()
+    except Exception:  # a repr must not raise, whatever the fields hold
+        text = ", ".join(f"{f.name}={_shape(getattr(obj, f.name))}"
+                         for f in dataclasses.fields(obj))
+    return f"{type(obj).__name__}({text})"
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}{'es' if noun.endswith('ch') else 's'}"
+
+
+def _shape(x) -> str:
+    if isinstance(x, tuple):
+        return f"tuple of {len(x)}"
+    if isinstance(x, np.ndarray):
+        return f"[{', '.join(map(str, x.shape))}] {x.dtype}"
+    return type(x).__name__
+
+
+def _names(values, limit: int = 6) -> str:
+    """The distinct values, sorted, at most ``limit`` of them."""
+    names = sorted(set(np.asarray(values).tolist()))
+    more = f", … {len(names) - limit} more" if len(names) > limit else ""
+    return ", ".join(map(str, names[:limit])) + more
+
+
+def _labels(labels) -> str:
+    counts = np.bincount(np.asarray(labels, dtype=np.int64))
+    counts = counts[counts > 0]
+    if not counts.size:
+        return "no labels"
+    each = (f"{counts[0]}" if counts.min() == counts.max()
+            else f"{counts.min()}–{counts.max()}")
+    return f"labels of {_count(len(counts), 'intention')}, {each} each"
+
+
+def _durations(recordings, rate: float) -> str:
+    if not len(recordings):
+        return ""
+    seconds = np.asarray([len(r) for r in recordings]) / rate
+    low, high = seconds.min(), seconds.max()
+    return f" of {low:.2g} s" if low == high else f" of {low:.2g}–{high:.2g} s"
+
+
+def _brief(value: Any) -> str:
+    if isinstance(value, dict):
+        return "{…}"
+    if isinstance(value, list | tuple):
+        return f"[{len(value)} items]"
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "…"

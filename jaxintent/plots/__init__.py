@@ -9,6 +9,7 @@ from jaxintent.plots._common import save
 from jaxintent.plots._fusion import fusion_methods
 from jaxintent.plots._gesture import gesture_primitives
 from jaxintent.plots._report import (
+    ECE_BINS,
     confusions,
     entropy_per_example,
     reliability_diagrams,
@@ -18,6 +19,6 @@ from jaxintent.plots._report import (
 from jaxintent.plots._stress import gate_risk_coverage
 
 __all__ = [
-    "confusions", "entropy_per_example", "fusion_methods", "gate_risk_coverage",
+    "ECE_BINS", "confusions", "entropy_per_example", "fusion_methods", "gate_risk_coverage",
     "gesture_primitives", "reliability_diagrams", "risk_coverage", "save", "subsets",
 ]

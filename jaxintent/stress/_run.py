@@ -262,7 +262,9 @@ def _write_figure(results: StressResults, path: Path) -> Path:
         if row.kind == "ungated":
             points.append(("no gate", row.coverage, row.wrong_handover_risk, "x"))
         elif row.kind == "deployed" and row.threshold is not None:
-            points.append((f"deployed: {row.measure} >= {row.threshold:.3g}", row.coverage,
+            # Seven digits, as the console summary: a max-probability gate of 0.999999
+            # printed to three would read ">= 1", a gate that never acts.
+            points.append((f"deployed: {row.measure} >= {row.threshold:.7g}", row.coverage,
                            row.wrong_handover_risk, "*"))
     return plots.save(plots.gate_risk_coverage(curves, points), path)
 

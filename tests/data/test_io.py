@@ -118,7 +118,7 @@ def test_failed_save_leaves_nothing(tmp_path, scenario):
     d = small_dataset(scenario)
     bad = dataclasses.replace(d, objects=dataclasses.replace(
         d.objects, positions=np.full_like(d.objects.positions, np.nan)))
-    with pytest.raises(ValueError, match="objects.positions: NaN"):
+    with pytest.raises(ValueError, match=r"^dataset: objects.positions: NaN at \(0, 0, 0\)"):
         data.save(bad, tmp_path / "ds")
     assert list(tmp_path.iterdir()) == []
 
@@ -188,16 +188,18 @@ def test_nan_in_trajectory(saved):
         human = z["human"].copy()
     human[3, 1] = np.nan
     edit_npz(saved / "gesture.npz", human=human)
-    with pytest.raises(ValueError, match=r"gesture.human\[0\]: NaN or inf at sample 3"):
+    with pytest.raises(ValueError, match=rf"^{saved / 'gesture.npz'}: key 'human': NaN at "
+                       r"\(3, 1\) \(trajectory 0, sample 3\)"):
         data.load(saved)
 
 
 def test_nan_in_object_positions(saved):
     with np.load(saved / "objects.npz") as z:
         pos = z["positions"].copy()
-    pos[0, 0, 0] = np.nan
+    pos[3, 1, 0] = np.nan
     edit_npz(saved / "objects.npz", positions=pos)
-    with pytest.raises(ValueError, match="objects.positions: NaN"):
+    with pytest.raises(ValueError, match=rf"^{saved / 'objects.npz'}: key 'positions': NaN at "
+                       r"\(3, 1, 0\);"):
         data.load(saved)
 
 
@@ -205,8 +207,8 @@ def test_wrong_shape(saved):
     with np.load(saved / "gaze.npz") as z:
         eye = z["eye"][:, :, :2]
     edit_npz(saved / "gaze.npz", eye=eye)
-    with pytest.raises(ValueError, match=r"gaze.eye: expected eye positions of the "
-                                         r"directions' shape"):
+    with pytest.raises(ValueError, match=rf"^{saved / 'gaze.npz'}: key 'eye': expected eye "
+                                         r"positions as numbers, of the directions' shape"):
         data.load(saved)
 
 
@@ -215,14 +217,14 @@ def test_unknown_intention_label(saved):
         labels = z["labels"].copy().astype("<U16")
     labels[0] = "sandwich"
     edit_npz(saved / "objects.npz", labels=labels)
-    with pytest.raises(ValueError, match="objects.npz: field 'labels': unknown intention "
-                                         "'sandwich'"):
+    with pytest.raises(ValueError, match="objects.npz: key 'labels': unknown intention "
+                                         "'sandwich' at 0"):
         data.load(saved)
 
 
 def test_missing_array(saved):
     edit_npz(saved / "gaze.npz", sample_rate=None)
-    with pytest.raises(ValueError, match="gaze.npz: missing array 'sample_rate'"):
+    with pytest.raises(ValueError, match="gaze.npz: missing key 'sample_rate'"):
         data.load(saved)
 
 
@@ -253,5 +255,6 @@ def test_episodes_must_cover_every_modality(scenario):
     short = dataclasses.replace(d.episodes, speech=dataclasses.replace(
         d.episodes.speech, audio=d.episodes.speech.audio[:2], texts=d.episodes.speech.texts[:2],
         speakers=d.episodes.speech.speakers[:2]))
-    with pytest.raises(ValueError, match="episodes.speech: has 2 episodes, labels have 3"):
+    with pytest.raises(ValueError, match=r"^dataset: episodes.speech.audio: has 2 episodes, "
+                       r"episodes.labels has 3"):
         data.check_dataset(dataclasses.replace(d, episodes=short))

@@ -61,22 +61,22 @@ def test_labels_by_name_survive_a_reordering_of_intentions(tmp_path):
 
 
 @pytest.mark.parametrize("change, match", [
-    (lambda f: f.pop("mask"), r"missing field\(s\) \['mask'\]"),
-    (lambda f: f.update(format=np.asarray("something-else")), "field 'format' must be"),
+    (lambda f: f.pop("mask"), r"missing key\(s\) \['mask'\]"),
+    (lambda f: f.update(format=np.asarray("something-else")), "key 'format' must be"),
     (lambda f: f.update(format_version=np.int64(2)), "format_version.*newer"),
-    (lambda f: f.update(mask=f["mask"].astype(np.int8)), "field 'mask' must be a bool"),
-    (lambda f: f.update(log_probs=f["log_probs"][:, :2]), "field 'mask' must be.*\\[6, 2\\]"),
-    (lambda f: f.update(log_probs=np.abs(f["log_probs"])), "field 'log_probs'.*≤ 0"),
-    (lambda f: f.update(log_probs=f["log_probs"] - 1), "field 'log_probs'.*sum to 1"),
+    (lambda f: f.update(mask=f["mask"].astype(np.int8)), "key 'mask' must be a bool"),
+    (lambda f: f.update(log_probs=f["log_probs"][:, :2]), "key 'mask' must be.*\\[6, 2\\]"),
+    (lambda f: f.update(log_probs=np.abs(f["log_probs"])), "key 'log_probs'.*≤ 0"),
+    (lambda f: f.update(log_probs=f["log_probs"] - 1), "key 'log_probs'.*sum to 1"),
     (lambda f: f.update(labels=np.asarray(["board", "cake"] * 3)),
-     r"field 'labels' names intentions \['cake'\]"),
-    (lambda f: f.update(labels=np.arange(6)), "field 'labels' must be a 1-D array of names"),
+     "key 'labels': intention 'cake' at 1 is not in key 'intentions'"),
+    (lambda f: f.update(labels=np.arange(6)), "key 'labels' must be a 1-D array of names"),
     (lambda f: f.update(modalities=np.asarray(["speech", "speech", "gaze"])),
-     "field 'modalities' must hold 3 distinct names"),
+     "key 'modalities' must hold 3 distinct names"),
     (lambda f: f.update(intentions=np.asarray(INTENTIONS[:3])),
-     "field 'labels' names intentions|expected K = 3 intentions"),
+     "key 'labels': intention 'roll' at|expected K = 3 intentions"),
 ])
-def test_bad_files_name_the_file_and_field(tmp_path, change, match):
+def test_bad_files_name_the_file_and_key(tmp_path, change, match):
     arrays = fields(outputs())
     change(arrays)
     path = write(tmp_path / "bad.npz", arrays)
@@ -98,18 +98,24 @@ def test_a_bad_row_is_reported_at_its_index(tmp_path):
 def test_unreadable_files(tmp_path):
     with pytest.raises(ValueError, match="no such file"):
         load_outputs(tmp_path / "nope.npz")
+    with pytest.raises(ValueError, match="is a directory"):
+        load_outputs(tmp_path)
     text = tmp_path / "text.npz"
     text.write_text("not a zip")
-    with pytest.raises(ValueError, match="not a readable .npz"):
+    with pytest.raises(ValueError) as e:
         load_outputs(text)
-    # Pickled object arrays are refused, never executed.
+    assert str(e.value) == (f"{text}: not a valid .npz archive (not a zip file; write it with "
+                            "numpy.savez)")
+    # Pickled object arrays are refused, never executed, and never advised to be unpickled.
     buf = io.BytesIO()
     np.lib.format.write_array(buf, np.asarray([{"a": 1}], dtype=object), allow_pickle=True)
     pickled = tmp_path / "pickled.npz"
     with zipfile.ZipFile(pickled, "w") as z:
         z.writestr("labels.npy", buf.getvalue())
-    with pytest.raises(ValueError, match="not a readable .npz"):
+    with pytest.raises(ValueError, match=f"^{pickled}: key 'labels': holds pickled Python "
+                       "objects, which jaxintent never loads") as e:
         load_outputs(pickled)
+    assert "allow_pickle" not in str(e.value)
 
 
 def test_construction_checks_names_against_shapes():

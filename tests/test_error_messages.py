@@ -1,0 +1,448 @@
+"""Error messages a user reads (issue 19, points 2-4 and 6): each names the file, the key
+or the row and column, and the first offending value at its own position."""
+
+import dataclasses
+import io
+import json
+import types
+import zipfile
+
+import numpy as np
+import pytest
+
+from jaxintent import cli, data, paper, reliability
+from jaxintent.commands import reproduce as reproduce_command
+from jaxintent.commands.world import check_out
+from jaxintent.config import load_config
+from jaxintent.data.outputs import ClassifierOutputs, load_outputs, save_outputs
+from jaxintent.scenario import Scenario
+from tests.data.test_io import edit_npz, small_dataset, write_raw_wav
+
+
+def run(capsys, *argv):
+    code = cli.main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def write(tmp_path, name, text):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+CSV = "modality,board,tomato,potato\nspeech,0.2,0.5,0.3\ngesture,0.1,0.8,0.1\n"
+
+
+# --- point 2: the value quoted is the one at the position named ------------------------
+
+@pytest.mark.parametrize("text, extra, message", [
+    # Probabilities read as log-probabilities: 0.2 is the first entry > 0.
+    (CSV, ["--log"], "log-probabilities must be ≤ 0; 0.2 at row 'speech', column 'board'"),
+    ("modality,a,b,c\nspeech,-1,-0.5,-2\ngaze,-1,0.6,-3\n", ["--log"],
+     "log-probabilities must be ≤ 0; 0.6 at row 'gaze', column 'b'"),
+    ("modality,a,b,c\nspeech,0.5,0.5,0\ngaze,0.5,-0.1,0.6\n", [],
+     "probabilities must be ≥ 0; -0.1 at row 'gaze', column 'b'"),
+    ("modality,a,b\nspeech,0.5,0.5\ngaze,0,1.5\n", [],
+     "probabilities must be ≤ 1; 1.5 at row 'gaze', column 'b'"),
+    ("modality,a,b\nspeech,0.5,0.5\ngaze,nan,1\n", [], "contains NaN at row 'gaze', column 'a'"),
+    ("modality,a,b\nspeech,0.5,0.5\ngaze,0,inf\n", [],
+     "probabilities contain inf at row 'gaze', column 'b'"),
+    ("modality,a,b\nspeech,0.5,0.5\ngaze,0.2,0.3\n", [],
+     "probabilities must sum to 1 (±0.001); row 'gaze' sums to 0.5"),
+    ("modality,a,b\nspeech,0.5,0.5\ngaze,0.5,x\n", [],
+     "expected a number; 'x' at row 'gaze', column 'b'"),
+])
+def test_fuse_names_the_row_and_column_of_the_value_it_quotes(tmp_path, capsys, text, extra,
+                                                              message):
+    path = write(tmp_path, "d.csv", text)
+    code, _, err = run(capsys, "fuse", str(path), *extra)
+    assert code == 1
+    assert err == f"jaxintent fuse: {path}: {message}\n"
+
+
+def test_json_tables_name_positions_the_same_way(tmp_path, capsys):
+    path = write(tmp_path, "d.json", json.dumps({"speech": {"a": 0.5, "b": 0.5},
+                                                 "gaze": {"b": 0.7, "a": -0.1}}))
+    code, _, err = run(capsys, "fuse", str(path))
+    assert code == 1
+    assert err == (f"jaxintent fuse: {path}: probabilities must be ≥ 0; -0.1 at row 'gaze', "
+                   "column 'a'\n")
+    path = write(tmp_path, "d.json", json.dumps({"speech": {"a": 0.5, "b": True}}))
+    code, _, err = run(capsys, "fuse", str(path))
+    assert code == 1 and "expected a number; True at row 'speech', column 'b'" in err
+
+
+def test_fuse_weights_name_the_modality(tmp_path, capsys):
+    path = write(tmp_path, "d.csv", CSV)
+    code, _, err = run(capsys, "fuse", str(path), "--weights", "gesture=-2")
+    assert code == 1
+    assert err == "jaxintent fuse: --weights: weights must be finite and ≥ 0; -2 for 'gesture'\n"
+
+
+def test_classifier_outputs_give_the_index_into_the_stored_array(tmp_path):
+    rng = np.random.default_rng(0)
+    lp = np.log(rng.dirichlet(np.ones(3), size=(4, 2)))
+    o = ClassifierOutputs(lp, np.ones((4, 2), bool), np.zeros(4, int), ("speech", "gaze"),
+                          ("a", "b", "c"))
+    path = save_outputs(o, tmp_path / "o.npz")
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["log_probs"][2, 1, 2] = 0.25
+    arrays["log_probs"][3, 0, 0] = 0.75  # larger, but later
+    np.savez(path, **arrays)
+    with pytest.raises(ValueError) as e:
+        load_outputs(path)
+    assert str(e.value) == (f"{path}: key 'log_probs': log-probabilities must be ≤ 0; 0.25 at "
+                            "(2, 1, 2)")
+
+
+# --- points 3 and 4: dataset files ------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def scenario():
+    return Scenario.from_dict(load_config("smoke").scenario)
+
+
+@pytest.fixture()
+def saved(tmp_path, scenario):
+    return data.save(small_dataset(scenario), tmp_path / "ds")
+
+
+def load_error(root) -> str:
+    with pytest.raises(ValueError) as e:
+        data.load(root)
+    return str(e.value)
+
+
+def arrays(path):
+    with np.load(path) as z:
+        return {k: z[k].copy() for k in z.files}
+
+
+def test_junk_npz_is_not_a_valid_archive_and_never_unpickled(saved):
+    (saved / "gaze.npz").write_bytes(b"\x80\x04junk that np.load would take for a pickle")
+    message = load_error(saved)
+    assert message == (f"{saved / 'gaze.npz'}: not a valid .npz archive (not a zip file; "
+                       "write it with numpy.savez)")
+    assert "pickle" not in message
+
+
+def test_an_npy_file_named_npz_is_not_a_valid_archive(saved):
+    np.save(saved / "plain.npy", np.zeros(3))
+    (saved / "plain.npy").rename(saved / "objects.npz")
+    assert load_error(saved).startswith(f"{saved / 'objects.npz'}: not a valid .npz archive")
+
+
+def test_a_member_that_is_not_npy_is_named(saved):
+    with zipfile.ZipFile(saved / "gaze.npz", "w") as z:
+        z.writestr("eye.npy", b"not an array")
+    message = load_error(saved)
+    assert message.startswith(f"{saved / 'gaze.npz'}: not a valid .npz archive: key 'eye' is "
+                              "not a .npy array")
+    assert "allow_pickle" not in message
+
+
+def test_a_corrupt_zip_is_not_a_valid_archive(saved):
+    raw = bytearray((saved / "gaze.npz").read_bytes())
+    raw[100:110] = b"\0" * 10  # inside the first member: its CRC no longer matches
+    (saved / "gaze.npz").write_bytes(bytes(raw))
+    assert load_error(saved).startswith(f"{saved / 'gaze.npz'}: not a valid .npz archive")
+
+
+def test_pickled_arrays_are_refused_by_key(saved):
+    buf = io.BytesIO()
+    np.lib.format.write_array(buf, np.asarray([{"a": 1}], dtype=object), allow_pickle=True)
+    with zipfile.ZipFile(saved / "objects.npz", "a") as z:
+        z.writestr("notes.npy", buf.getvalue())
+    message = load_error(saved)
+    assert message == (f"{saved / 'objects.npz'}: key 'notes': holds pickled Python objects, "
+                       "which jaxintent never loads; store arrays of numbers, bools or strings")
+
+
+def test_nan_in_object_positions_names_file_key_and_index(saved):
+    a = arrays(saved / "objects.npz")
+    a["positions"][3, 1, 0] = np.nan
+    a["positions"][5, 0, 0] = np.inf
+    edit_npz(saved / "objects.npz", positions=a["positions"])
+    assert load_error(saved).startswith(f"{saved / 'objects.npz'}: key 'positions': NaN at "
+                                        "(3, 1, 0); positions must be finite")
+
+
+def test_episode_shapes_name_the_episodes_file_and_its_key(saved):
+    a = arrays(saved / "test" / "episodes.npz")
+    edit_npz(saved / "test" / "episodes.npz", gaze_directions=a["gaze_directions"][..., :2])
+    assert load_error(saved) == (f"{saved / 'test' / 'episodes.npz'}: key 'gaze_directions': "
+                                 "expected [N, T, 3] gaze directions as numbers, got "
+                                 "float64 (3, 50, 2)")
+
+
+def test_calibration_episodes_name_their_own_file(saved):
+    a = arrays(saved / "calibration" / "episodes.npz")
+    a["objects_positions"][1, 2, 1] = np.nan
+    edit_npz(saved / "calibration" / "episodes.npz", objects_positions=a["objects_positions"])
+    assert load_error(saved).startswith(f"{saved / 'calibration' / 'episodes.npz'}: key "
+                                        "'objects_positions': NaN at (1, 2, 1);")
+
+
+def test_inf_in_gaze_names_the_key_and_index(saved):
+    a = arrays(saved / "test" / "episodes.npz")
+    a["gaze_eye"][2, 7, 1] = -np.inf
+    edit_npz(saved / "test" / "episodes.npz", gaze_eye=a["gaze_eye"])
+    assert load_error(saved) == (f"{saved / 'test' / 'episodes.npz'}: key 'gaze_eye': inf at "
+                                 "(2, 7, 1); mark dropouts with NaN")
+
+
+def test_ragged_trajectories_give_the_row_of_the_stored_array(saved):
+    a = arrays(saved / "gesture.npz")
+    first = int(a["robot_lengths"][0])
+    robot = a["robot"].copy()
+    robot[first + 4, 6] = np.nan  # trajectory 1, sample 4
+    edit_npz(saved / "gesture.npz", robot=robot)
+    assert load_error(saved).startswith(
+        f"{saved / 'gesture.npz'}: key 'robot': NaN at ({first + 4}, 6) (trajectory 1, "
+        "sample 4); trajectories must be finite")
+    edit_npz(saved / "gesture.npz", robot=a["robot"])
+    a = arrays(saved / "test" / "episodes.npz")
+    n0 = int(a["gesture_human_lengths"][0])
+    a["gesture_human"][n0 + 2, 0] = np.nan
+    edit_npz(saved / "test" / "episodes.npz", gesture_human=a["gesture_human"])
+    assert load_error(saved).startswith(
+        f"{saved / 'test' / 'episodes.npz'}: key 'gesture_human': NaN at ({n0 + 2}, 0) "
+        "(trajectory 1, sample 2)")
+
+
+def test_a_one_sample_trajectory_names_its_rows(saved):
+    a = arrays(saved / "gesture.npz")
+    lengths = a["human_lengths"].copy()
+    start = int(lengths[:2].sum())
+    lengths[2] -= lengths[2] - 1
+    lengths[3] += int(a["human_lengths"][2]) - 1
+    edit_npz(saved / "gesture.npz", human_lengths=lengths)
+    assert load_error(saved) == (f"{saved / 'gesture.npz'}: key 'human' (trajectory 2: rows "
+                                 f"{start}:{start + 1}): expected [T ≥ 2, 3] wrist positions "
+                                 "(m) as numbers, got float64 (1, 3)")
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda a: {"human_lengths": np.r_[a["human_lengths"][:1], -1, a["human_lengths"][1:]]},
+     "key 'human_lengths': lengths must be ≥ 0; -1 at 1"),
+    (lambda a: {"human_lengths": a["human_lengths"][1:]},
+     "key 'human_lengths': the lengths sum to"),
+    (lambda a: {"human_lengths": a["human_lengths"].astype(float)},
+     "key 'human_lengths': expected [N] integer trajectory lengths, got dtype float64"),
+    (lambda a: {"human": a["human"][:, :2]},
+     "key 'human': expected [sum of lengths, 3], got shape"),
+    (lambda a: {"sample_rate": np.asarray([120.0, 120.0])},
+     "key 'sample_rate': expected one number, got dtype float64 and shape (2,)"),
+    (lambda a: {"sample_rate": np.float64(0)}, "key 'sample_rate': must be positive, got 0.0"),
+    (lambda a: {"labels": np.r_[a["labels"][:3], ["sandwich"], a["labels"][4:]]},
+     "key 'labels': unknown intention 'sandwich' at 3; this scenario has"),
+    (lambda a: {"labels": a["labels"][:4]},
+     "key 'human': 5 trajectories for 4 labels (key 'labels')"),
+    (lambda a: {"labels": np.arange(5)},
+     "key 'labels': expected [N] intention names, got dtype int64"),
+    (lambda a: {"robot": None, "robot_lengths": None},
+     "key 'robot': missing; training reaches need paired robot demonstrations"),
+    (lambda a: {"robot_lengths": a["robot_lengths"][:4], "robot": a["robot"][:120]},
+     "key 'robot': 4 demonstrations for 5 human trajectories (key 'human')"),
+])
+def test_gesture_file_errors_name_the_key(saved, scenario, change, message):
+    edit_npz(saved / "gesture.npz", **change(arrays(saved / "gesture.npz")))
+    assert load_error(saved).startswith(f"{saved / 'gesture.npz'}: {message}")
+
+
+def test_object_presence_must_be_bool(saved):
+    a = arrays(saved / "objects.npz")
+    edit_npz(saved / "objects.npz", present=a["present"].astype(np.int8))
+    assert load_error(saved) == (f"{saved / 'objects.npz'}: key 'present': expected bool, got "
+                                 "dtype int8")
+
+
+def test_missing_key_lists_the_keys_of_the_file(saved):
+    edit_npz(saved / "objects.npz", positions=None)
+    assert load_error(saved) == (f"{saved / 'objects.npz'}: missing key 'positions' (the file "
+                                 "has keys ['labels', 'present'])")
+
+
+def test_sentence_count_names_the_manifest_and_the_episodes_file(saved):
+    path = saved / "manifest.json"
+    manifest = json.loads(path.read_text())
+    manifest["parts"]["episodes"]["sentences"].pop()
+    path.write_text(json.dumps(manifest))
+    assert load_error(saved) == (f"{path}: parts.episodes.sentences lists 2 sentences, "
+                                 f"{saved / 'test' / 'episodes.npz'}: key 'labels' has 3 "
+                                 "episodes; every episode needs one")
+
+
+def test_short_noise_names_the_wav_file(saved):
+    manifest = json.loads((saved / "manifest.json").read_text())
+    noise = saved / manifest["parts"]["keywords"]["noise"][1]["file"]
+    write_raw_wav(noise, np.zeros(8000, np.int16))
+    assert load_error(saved) == (f"{noise}: noise recordings must last at least 1 s (16000 "
+                                 "samples), got 8000")
+
+
+def test_in_memory_errors_name_the_field_and_index(scenario):
+    d = small_dataset(scenario)
+    human = list(d.gesture.human)
+    human[2] = human[2].copy()
+    human[2][5, 2] = np.nan
+    bad = dataclasses.replace(d, gesture=dataclasses.replace(d.gesture, human=tuple(human)))
+    with pytest.raises(ValueError) as e:
+        data.check_dataset(bad)
+    assert str(e.value).startswith("dataset: gesture.human[2]: NaN at (5, 2); ")
+    labels = d.gaze.labels.copy()
+    labels[1] = 99
+    bad = dataclasses.replace(d, gaze=dataclasses.replace(d.gaze, labels=labels))
+    with pytest.raises(ValueError) as e:
+        data.check_dataset(bad)
+    assert str(e.value) == (f"dataset: gaze.labels: intention indices must lie in [0, "
+                            f"{scenario.num_intentions}); 99 at 1")
+
+
+# --- point 6: small diagnostics ---------------------------------------------------------
+
+def test_duplicated_csv_column_is_a_duplicate(tmp_path, capsys):
+    path = write(tmp_path, "d.csv", "modality,board,tomato,board\nspeech,0.2,0.5,0.3\n")
+    code, _, err = run(capsys, "fuse", str(path))
+    assert code == 1
+    assert err == (f"jaxintent fuse: {path}: column 'board' appears twice in the header "
+                   "(columns 2 and 4); each intention needs exactly one column\n")
+
+
+def test_duplicated_json_names_are_reported(tmp_path, capsys):
+    path = write(tmp_path, "d.json", '{"speech": {"a": 0.5, "a": 0.5}}')
+    code, _, err = run(capsys, "fuse", str(path))
+    assert code == 1 and err == f"jaxintent fuse: {path}: names repeat within one object: ['a']\n"
+    path = write(tmp_path, "d.json", '{"speech": {"a": 1}, "speech": {"a": 1}}')
+    assert run(capsys, "fuse", str(path))[2].endswith("names repeat within one object: "
+                                                       "['speech']\n")
+
+
+def test_fuse_a_directory(tmp_path, capsys):
+    code, _, err = run(capsys, "fuse", str(tmp_path))
+    assert code == 1
+    assert err == f"jaxintent fuse: {tmp_path}: is a directory; expected a .csv or .json file\n"
+
+
+def test_missing_dataset_does_not_exist(tmp_path, capsys):
+    missing = tmp_path / "missing"
+    with pytest.raises(ValueError, match=f"^{missing}: does not exist$"):
+        data.load(missing)
+    code, _, err = run(capsys, "gesture", "evaluate", "--data", str(missing), "--config",
+                       "smoke")
+    assert code == 1 and err == f"jaxintent gesture evaluate: {missing}: does not exist\n"
+    write(tmp_path, "file", "x")
+    with pytest.raises(ValueError, match="is a file; a dataset is a directory"):
+        data.load(tmp_path / "file")
+    with pytest.raises(ValueError, match="not a jaxintent dataset"):
+        data.load(tmp_path)
+
+
+def test_fuse_says_which_weights_were_applied(tmp_path, capsys):
+    path = write(tmp_path, "d.csv", CSV)
+    _, out, _ = run(capsys, "fuse", str(path))
+    assert "applied" not in out  # the plain Independent Opinion Pool
+    _, out, _ = run(capsys, "fuse", str(path), "--weights", "speech=0.5")
+    assert out.splitlines()[:2] == ["fused 2 modalities: speech, gesture",
+                                    "weights applied (--weights): speech=0.5, gesture=1"]
+    _, out, _ = run(capsys, "fuse", str(path), "--weights", "speech=0.5", "--json")
+    assert json.loads(out)["fusion"] == {"method": "weighted", "params": None,
+                                         "weights": {"speech": 0.5, "gesture": 1.0}}
+    _, out, _ = run(capsys, "fuse", str(path), "--json")
+    assert json.loads(out)["fusion"] == {"method": "iop", "params": None, "weights": None}
+
+
+def test_fuse_says_which_learned_parameters_were_applied(tmp_path, capsys):
+    path = write(tmp_path, "d.csv", CSV)
+    modalities, intentions = ("speech", "gesture", "gaze"), ("board", "tomato", "potato")
+    weighted = reliability.save_params(
+        reliability.WeightedPoolParams.from_weights(np.array([0.5, 2.0, 1.0]), 2.0),
+        tmp_path / "w.json", modalities=modalities, intentions=intentions)
+    _, out, _ = run(capsys, "fuse", str(path), "--params", str(weighted))
+    assert out.splitlines()[1] == (f"learned reliability applied (--params {weighted}, weighted "
+                                   "log opinion pool): weights speech=0.5, gesture=2, "
+                                   "temperature 2; not in the file, so left out: gaze")
+    _, out, _ = run(capsys, "fuse", str(path), "--params", str(weighted), "--json")
+    fusion = json.loads(out)["fusion"]
+    assert fusion["method"] == "weighted" and fusion["params"] == str(weighted)
+    assert fusion["weights"] == pytest.approx({"speech": 0.5, "gesture": 2.0})
+    dirichlet = reliability.save_params(
+        reliability.DirichletParams.from_alpha(np.ones((3, 3, 3)) + np.eye(3)),
+        tmp_path / "d.json", modalities=modalities, intentions=intentions)
+    _, out, _ = run(capsys, "fuse", str(path), "--params", str(dirichlet))
+    assert out.splitlines()[1] == (f"learned reliability applied (--params {dirichlet}, "
+                                   "Dirichlet fusion model); not in the file, so left out: gaze")
+
+
+def test_reproduce_refuses_a_non_empty_run_folder(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "results.json").write_text("{}")
+    code, _, err = run(capsys, "reproduce", "--config", "smoke", "--out", str(out), "--quiet")
+    assert code == 1
+    assert err == (f"jaxintent reproduce: {out}: already exists and is not empty (use "
+                   "--overwrite to replace its results)\n")
+    assert (out / "results.json").read_text() == "{}"
+    code, _, err = run(capsys, "reproduce", "--config", "smoke", "--out", str(out / "results.json"))
+    assert code == 1 and "is a file; expected a directory" in err
+
+
+def test_world_generate_follows_the_same_rule(tmp_path, capsys):
+    out = tmp_path / "ds"
+    out.mkdir()
+    (out / "manifest.json").write_text("{}")
+    code, _, err = run(capsys, "world", "generate", "--config", "smoke", "--out", str(out))
+    assert code == 1
+    assert err == (f"jaxintent world generate: {out}: already exists and is not empty (use "
+                   "--overwrite to replace it)\n")
+
+
+def test_the_output_folder_rule(tmp_path):
+    check_out(tmp_path / "new", False, "x")  # does not exist yet
+    check_out(tmp_path, False, "x")  # exists, empty
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(ValueError, match="already exists and is not empty"):
+        check_out(tmp_path, False, "x")
+    check_out(tmp_path, True, "x")
+    with pytest.raises(ValueError, match="is a file"):
+        check_out(tmp_path / "f", True, "x")
+
+
+def help_text(capsys, *argv) -> str:
+    with pytest.raises(SystemExit):
+        cli.main([*argv, "--help"])
+    return capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, words", [
+    (("world", "generate"), "Simulate the kitchen"),
+    (("gesture", "plot"), "Fit the interaction-primitive mixture"),
+    (("gesture", "evaluate"), "classify the test reaches"),
+])
+def test_subcommands_have_a_description(capsys, argv, words):
+    text = help_text(capsys, *argv)
+    assert words in " ".join(text.split())
+
+
+def test_fuse_help_has_no_rest_markup(capsys):
+    text = help_text(capsys, "fuse")
+    assert "modality,board,tomato,potato" in text and "jaxintent fuse FILE" in text
+    assert "``" not in text and "::" not in text and "`" not in text
+
+
+def test_the_console_summary_names_the_claims(tmp_path):
+    claims = paper.Claims(True, False, 9, 11, False, ("speech+gaze", "gesture+objects"))
+    results = types.SimpleNamespace(
+        all_fused=types.SimpleNamespace(size=4, accuracy=0.9, entropy_mean=0.25),
+        claims=claims, labels=np.zeros(18), timing_s={"total": 61.0})
+    text = reproduce_command.summary(results, tmp_path)
+    assert "{" not in text and "True" not in text
+    assert text.splitlines()[2:7] == [
+        "  the paper's claims:",
+        "    (a) all fused at least as accurate as every single classifier: holds",
+        "    (b) all fused the least uncertain subset: does not hold",
+        "    (c) 9 of 11 combinations more accurate than every single classifier",
+        "    (d) every combination less uncertain than each of its members: does not hold "
+        "(speech+gaze, gesture+objects)"]
