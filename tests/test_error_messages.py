@@ -17,12 +17,7 @@ from jaxintent.config import load_config
 from jaxintent.data.outputs import ClassifierOutputs, load_outputs, save_outputs
 from jaxintent.scenario import Scenario
 from tests.data.test_io import edit_npz, small_dataset, write_raw_wav
-
-
-def run(capsys, *argv):
-    code = cli.main(list(argv))
-    out = capsys.readouterr()
-    return code, out.out, out.err
+from tests.test_cli import run
 
 
 def write(tmp_path, name, text):

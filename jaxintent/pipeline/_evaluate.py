@@ -84,40 +84,38 @@ def evaluate_all_subsets(log_probs, mask, labels, modalities: Sequence[str]
 
 
 def subset_metrics(fused: jax.Array, labels, names: Sequence[tuple[str, ...]],
-                   summary=None) -> tuple[SubsetMetrics, ...]:
+                   summary) -> tuple[SubsetMetrics, ...]:
     """The measures of each subset's fused distributions.
 
     Args:
       fused: [S, N, K] fused log-probabilities; labels: [N]; names: S tuples of modalities.
-      summary: ``jaxintent.evaluate_subsets`` of the same examples; where given, the
-        aggregate measures are its (computed without the [S, N, K] tensor), and only the
-        per-episode values, the confusion matrices and the intervals come from ``fused``.
+      summary: ``jaxintent.evaluate_subsets`` of the same examples: the aggregate measures
+        are its (computed without the [S, N, K] tensor); the per-episode values, the
+        confusion matrices and the bootstrap intervals come from ``fused``.
     """
     labels = jnp.asarray(labels)
+    aurc = np.asarray(summary.aurc())
     rows = []
     for i, (name, lp) in enumerate(zip(names, fused, strict=True)):
-        h = metrics.entropy(lp)
-        sd = metrics.score_difference(lp)
+        h = np.asarray(metrics.entropy(lp))
+        sd = np.asarray(metrics.score_difference(lp))
         pred = jnp.argmax(lp, axis=-1)
         k = lp.shape[-1]
         confusion = jnp.zeros((k, k), jnp.int32).at[labels, pred].add(1)
         nll = -np.asarray(jnp.take_along_axis(lp, labels[:, None], axis=-1)[:, 0])
         per_example = {"accuracy": np.asarray(pred == labels, np.float64), "nll": nll,
-                       "entropy_mean": np.asarray(h), "score_difference_mean": np.asarray(sd)}
-        if summary is not None:
-            rows.append(_from_summary(summary, i, name, confusion, h, sd, pred, nll,
-                                      per_example))
-            continue
+                       "entropy_mean": h, "score_difference_mean": sd}
         rows.append(SubsetMetrics(
-            modalities=tuple(name), accuracy=float(metrics.accuracy(lp, labels)),
-            entropy_mean=float(jnp.mean(h)), entropy_var=float(jnp.var(h)),
-            score_difference_mean=float(jnp.mean(sd)), score_difference_var=float(jnp.var(sd)),
-            nll=float(metrics.nll(lp, labels)), ece=float(metrics.ece(lp, labels)),
-            brier=float(metrics.brier(lp, labels)), aurc=float(metrics.aurc(lp, labels)),
-            confusion=np.asarray(confusion), entropy=np.asarray(h),
-            score_difference=np.asarray(sd), prediction=np.asarray(pred),
-            nll_per_example=nll,
-            intervals={name: intervals.bootstrap(v) for name, v in per_example.items()}))
+            modalities=tuple(name), accuracy=float(summary.accuracy[i]),
+            entropy_mean=float(summary.entropy_mean[i]),
+            entropy_var=float(summary.entropy_var[i]),
+            score_difference_mean=float(summary.score_difference_mean[i]),
+            score_difference_var=float(summary.score_difference_var[i]),
+            nll=float(summary.nll[i]), ece=float(summary.ece[i]),
+            brier=float(summary.brier[i]), aurc=float(aurc[i]),
+            confusion=np.asarray(confusion), entropy=h, score_difference=sd,
+            prediction=np.asarray(pred), nll_per_example=nll,
+            intervals={k: intervals.bootstrap(v) for k, v in per_example.items()}))
     return tuple(rows)
 
 
@@ -147,17 +145,3 @@ def compare_to_reference(methods: dict[str, dict], reference: str = "iop"
                                                               ref["correct"])}
     return out
 
-
-def _from_summary(summary, i, name, confusion, h, sd, pred, nll, per_example) -> SubsetMetrics:
-    """Subset ``i``'s row with its aggregates from ``evaluate_subsets``."""
-    return SubsetMetrics(
-        modalities=tuple(name), accuracy=float(summary.accuracy[i]),
-        entropy_mean=float(summary.entropy_mean[i]),
-        entropy_var=float(summary.entropy_var[i]),
-        score_difference_mean=float(summary.score_difference_mean[i]),
-        score_difference_var=float(summary.score_difference_var[i]),
-        nll=float(summary.nll[i]), ece=float(summary.ece[i]), brier=float(summary.brier[i]),
-        aurc=float(summary.aurc()[i]), confusion=np.asarray(confusion),
-        entropy=np.asarray(h), score_difference=np.asarray(sd), prediction=np.asarray(pred),
-        nll_per_example=nll,
-        intervals={k: intervals.bootstrap(v) for k, v in per_example.items()})

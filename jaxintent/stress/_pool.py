@@ -31,8 +31,8 @@ SPLITS = {"calibration": ("stress_calibration_pool_episodes",
 
 
 def build_pool(config: config_dict.ConfigDict, classifiers: Classifiers, scenario: Scenario,
-               *, split: str = "test", replicate: int = 0, progress: bool = True
-               ) -> ObservationPool:
+               *, split: str = "test", replicate: int = 0, noise: np.ndarray | None = None,
+               progress: bool = True) -> ObservationPool:
     """Generates, degrades and classifies ``pool_per_intention`` episodes per intention and
     noise level (step 2 of :mod:`jaxintent.stress`).
 
@@ -48,6 +48,8 @@ def build_pool(config: config_dict.ConfigDict, classifiers: Classifiers, scenari
       scenario: the kitchen scenario.
       split: ``"calibration"`` or ``"test"``.
       replicate: which replicate's seed streams to draw from.
+      noise: the split's ``jaxintent.world.evaluation_noise`` (synthesised here if
+        ``None``; pass it to reuse one synthesis across replicates).
       progress: progress bar on stderr.
     """
     from jaxintent import world as world_lib
@@ -57,7 +59,8 @@ def build_pool(config: config_dict.ConfigDict, classifiers: Classifiers, scenari
     if split not in SPLITS:
         raise ValueError(f"build_pool: split must be one of {list(SPLITS)}, got {split!r}")
     episode_stream, degradation_stream = SPLITS[split]
-    noise = world_lib.evaluation_noise(config, split)
+    if noise is None:
+        noise = world_lib.evaluation_noise(config, split)
     s = config.stress
     k = scenario.num_intentions
     labels = np.repeat(np.arange(k, dtype=np.int32), s.pool_per_intention)

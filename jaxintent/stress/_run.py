@@ -112,13 +112,17 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, progress: bool = Tru
         classifiers = train(dataset, config, key=jax.random.PRNGKey(config.seed),
                             progress=progress)
     moip = classifiers.params["gesture"]
+    splits = ("calibration", "test")
+    with timings.timed("pool"):  # the same recordings for every replicate of a split
+        noise = {split: world_lib.evaluation_noise(config, split) for split in splits}
     main, replicates = None, []
     for replicate in range(int(config.stress.seeds)):
         log.info("stress replicate %d of %d", replicate + 1, int(config.stress.seeds))
         with timings.timed("pool"):
             pools = {split: build_pool(config, classifiers, scenario, split=split,
-                                       replicate=replicate, progress=progress)
-                     for split in ("calibration", "test")}
+                                       replicate=replicate, noise=noise[split],
+                                       progress=progress)
+                     for split in splits}
         results = _evaluate(config, pools["calibration"], pools["test"], moip, scenario, out,
                             Timings(), replicate=replicate, progress=progress,
                             files=replicate == 0)
