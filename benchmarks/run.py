@@ -2,7 +2,7 @@
 
     python benchmarks/run.py --quick            # this 2-core machine
     python benchmarks/run.py --full             # a GPU machine
-    python benchmarks/run.py --quick --only fusion svm
+    python benchmarks/run.py --quick --only fusion online svm
 
 Each script measures jaxintent side by side with its peer and writes its own JSON (with
 the machine's description) under ``benchmarks/results/``; this runner adds one
@@ -23,7 +23,7 @@ from pathlib import Path
 import _common
 
 HERE = Path(__file__).resolve().parent
-SCRIPTS = ("fusion", "svm", "gesture", "speech", "robot")
+SCRIPTS = ("fusion", "online", "svm", "gesture", "speech", "robot")
 
 
 def main():

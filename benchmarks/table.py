@@ -35,7 +35,8 @@ START = "<!-- performance table: start -->"
 END = "<!-- performance table: end -->"
 COMMAND = "python benchmarks/table.py --write-readme"
 # Table order; a benchmark not named here is left out (there is no builder for it).
-ORDER = ("fusion", "svm", "gesture", "speech", "speech-training", "robot", "robot-handovers")
+ORDER = ("fusion", "online", "svm", "gesture", "speech", "speech-training", "robot",
+         "robot-handovers")
 # What a field held in the wrong shape raises while a row is built.
 MALFORMED = (TypeError, ValueError, IndexError, ZeroDivisionError, AttributeError)
 
@@ -208,6 +209,25 @@ def _floor(row: dict, key: str, of: str) -> str:
     return "" if row[key] is None else _percent(row[key], of)
 
 
+def _online(record: dict) -> list[Row]:
+    lat, shape = record["latency"], f"M={record['M']}, K={record['K']}"
+    rows = [Row("online", f"`update` + `posterior`, batch 1 ({shape})", _seconds(lat["jax_s"]),
+                "numpy", _seconds(lat["numpy_s"]), _ratio(lat["ratio_vs_numpy"]))]
+    batched = sorted(record["rows"], key=lambda r: r["batch"])[-1:]
+    rows += [Row("online", f"batched `update`, B={_count(r['batch'])} states",
+                 _rate(r["jax_updates_per_s"], "upd"), "numpy (in place)",
+                 _rate(r["numpy_updates_per_s"], "upd"), _ratio(r["ratio_vs_numpy"]))
+             # No floor: against a same-size copy measured beside it the update's share
+             # swings around 100 % on a shared CPU (the JSON keeps it).
+             for r in batched]
+    replays = sorted(record["replay_rows"], key=lambda r: r["episodes"])[-1:]
+    return rows + [Row("online", f"`replay_batch`, {_count(r['episodes'])} episodes × "
+                       f"{r['events'] // r['episodes']} events",
+                       _rate(r["jax_events_per_s"], "events"), "numpy (no loop over events)",
+                       _rate(r["numpy_events_per_s"], "events"), _ratio(r["ratio_vs_numpy"]))
+                   for r in replays]
+
+
 def _svm(record: dict) -> list[Row]:
     # Rows without `fit_speedup` are sizes where scikit-learn was skipped (too slow).
     rows = sorted((r for r in record["rows"] if "fit_speedup" in r), key=lambda r: r["samples"])
@@ -330,7 +350,7 @@ def _robot_handovers(record: dict) -> list[Row]:
 
 
 HEADLINES: dict[str, Callable[[dict], list[Row]]] = {
-    "fusion": _fusion, "svm": _svm, "gesture": _gesture, "speech": _speech,
+    "fusion": _fusion, "online": _online, "svm": _svm, "gesture": _gesture, "speech": _speech,
     "speech-training": _speech_training, "robot": _robot, "robot-handovers": _robot_handovers}
 
 
@@ -365,6 +385,10 @@ def _scaling(record: dict) -> list[tuple[str, str]]:
         add("`evaluate_subsets` examples/s (× numpy)", _evaluate_rows(record),
             lambda r: _count(r["n"]), with_ratio("jax_examples_per_s", "ex", "ratio_vs_numpy"),
             "N")
+    elif name == "online":
+        add("batched updates/s (× numpy)", sorted(record["rows"], key=lambda r: r["batch"]),
+            lambda r: _count(r["batch"]), with_ratio("jax_updates_per_s", "upd",
+                                                     "ratio_vs_numpy"), "B")
     elif name == "gesture":
         add("conditioned trajectories/s (× numpy)",
             sorted(record["conditioning"], key=lambda r: r["n"]), lambda r: _count(r["n"]),

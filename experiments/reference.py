@@ -33,9 +33,10 @@ PARTS = {
     "seeds": ("default-seeds", ["summary.json", "summary.md"]),
     "stress": ("stress", ["stress.json", "gate.json", "*.png", "*.gif"]),
     "large": ("large", ["results.json", "report.md"]),
+    "anticipation": ("anticipation", ["stress.json", "gate.json", "*.png"]),
 }
 TIMING = {"reproduce": "results.json", "seeds": "summary.json", "stress": "stress.json",
-          "large": "results.json"}
+          "large": "results.json", "anticipation": "stress.json"}
 
 
 def collect(runs: dict[str, Path], commands: dict[str, str], out: Path = REFERENCE) -> None:
@@ -130,7 +131,70 @@ def render(reference: Path = REFERENCE) -> str:
         lines += ["", *_large_lines(json.loads((reference / "large" / "results.json")
                                                .read_text()), prov["large"])]
     lines += ["", *_stress_lines(stress, prov["stress"])]
+    if run.get("early_intention"):
+        lines += ["", *_early_lines(run["early_intention"])]
+    if (reference / "anticipation" / "stress.json").exists():
+        lines += ["", *_anticipation_lines(json.loads(
+            (reference / "anticipation" / "stress.json").read_text()), prov["anticipation"])]
     return "\n".join(lines)
+
+
+def _early_lines(curves) -> list[str]:
+    """Accuracy per fraction of the reach, from the default run's early-intention curves."""
+    fractions = curves["fractions"]
+
+    def cell(x):
+        return "–" if x is None else f"{x:.2f}"
+
+    lines = ["**Early intention** (the default run's test episodes, `results.json`'s "
+             "`early_intention`): accuracy from what had been observed at each fraction of "
+             "the reach; a modality over the episodes where it had spoken (its share at the "
+             "reach's onset in brackets), the fusion the streaming posterior over all "
+             "episodes, with its 95 % bootstrap interval at 30 % and 50 %.", "",
+             "| | " + " | ".join(f"{100 * f:.0f} %" for f in fractions) + " |",
+             "| --- |" + " ---: |" * len(fractions)]
+    for name, series in curves["by_fraction"].items():
+        lines.append(f"| {name} ({100 * series['available'][0]:.0f} %) | "
+                     + " | ".join(cell(a) for a in series["accuracy"]) + " |")
+    fused = curves["by_fraction"]["fused"]
+    notes = []
+    for target in (0.3, 0.5):
+        if target in fractions:
+            i = fractions.index(target)
+            lo, hi = fused["accuracy_interval"][i]
+            notes.append(f"{100 * target:.0f} %: {fused['accuracy'][i]:.3f} "
+                         f"[{lo:.3f}, {hi:.3f}]")
+    phase = [e for e in curves["phase"]["mean_abs_error"] if e is not None]
+    lines += ["", "Fused accuracy " + ", ".join(notes) + f"; the gesture model's phase "
+              f"estimate is off by {min(phase):.3f} to {max(phase):.3f} (mean absolute "
+              "error against the simulator's true phase, per fraction)."]
+    return lines
+
+
+def _anticipation_lines(stress, prov) -> list[str]:
+    a = stress["anticipation"]
+    wait = a["wait_for_the_end"]
+    lines = [f"**Anticipatory handovers** (`{prov['command']}`, {prov['wall_time_s']:.0f} s; "
+             f"{stress['episodes']} test episodes, early-gate thresholds chosen on "
+             f"{stress['design']['gate']['calibration_episodes']} calibration episodes): "
+             "the robot commits at the first tenth of the reach where the streaming "
+             "posterior passes an early gate, otherwise it waits for the end as before "
+             f"(mean reach {wait['mean_reach_duration_s']:.2f} s). Time saved per episode "
+             "with its 95 % bootstrap interval; the curve of every threshold is "
+             "`results/reference/anticipation/anticipation.png`.", "",
+             "| gate | threshold | early commits | time saved (s) | wrong decisions | "
+             "wrong handovers | success | asks per episode |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+             f"| wait for the end | {wait['threshold']:.7g} | 0 | 0 | "
+             f"{wait['wrong_decision_rate']:.3f} | {wait['wrong_handover_rate']:.3f} | "
+             f"{wait['success_rate']:.3f} | {wait['asks_per_episode']:.2f} |"]
+    for kind, row in a["gates"].items():
+        tau = "never" if row["tau0"] is None else f"{row['tau0']:.7g}"
+        lines.append(f"| {kind} early gate | {tau} | {row['early_commit_rate']:.3f} | "
+                     f"{_iv(row['time_saved_s'], 2)} | {row['wrong_decision_rate']:.3f} | "
+                     f"{row['wrong_handover_rate']:.3f} | {row['success_rate']:.3f} | "
+                     f"{row['asks_per_episode']:.2f} |")
+    return lines
 
 
 def _large_lines(run, prov) -> list[str]:

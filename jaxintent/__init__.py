@@ -1,8 +1,8 @@
 """jaxintent: multimodal intention recognition for human-robot interaction, in JAX.
 
 The public API: ``fuse``, ``fuse_subsets``, ``subset_masks``, ``validate_distribution``,
-the ``metrics`` and ``reliability`` modules, the ``Modality`` interface and the
-``Scenario`` of the kitchen world. Modalities live in ``jaxintent.speech``,
+the ``metrics``, ``reliability`` and ``online`` (streaming fusion) modules, the ``Modality``
+interface and the ``Scenario`` of the kitchen world. Modalities live in ``jaxintent.speech``,
 ``jaxintent.gesture``, ``jaxintent.gaze`` and ``jaxintent.objects`` and are listed by
 ``jaxintent.pipeline.registry``; data in ``jaxintent.data`` and ``jaxintent.world``.
 ``MODALITIES`` (the four built-in modalities' names, in registry order) is loaded on first
@@ -11,7 +11,7 @@ use, so that ``import jaxintent.fusion`` does not import every modality.
 
 __version__ = "0.1.0"
 
-from jaxintent import metrics, reliability
+from jaxintent import metrics, online, reliability
 from jaxintent._evaluate_subsets import SubsetSummary, evaluate_subsets
 from jaxintent.fusion import (
     LOG_PROBABILITY_FLOOR,
@@ -27,8 +27,8 @@ from jaxintent.validation import validate_distribution, validate_labels, validat
 __all__ = [
     "LOG_PROBABILITY_FLOOR", "MODALITIES", "PROBABILITY_FLOOR", "UNAVAILABLE", "Intention",
     "Modality", "Scenario", "SubsetSummary", "evaluate_subsets", "fuse", "fuse_subsets",
-    "metrics", "reliability", "subset_masks", "validate_distribution", "validate_labels",
-    "validate_weights",
+    "metrics", "online", "reliability", "subset_masks", "validate_distribution",
+    "validate_labels", "validate_weights",
 ]
 
 

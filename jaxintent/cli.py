@@ -27,6 +27,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "gesture": ("jaxintent.commands.gesture", "plot the learned interaction primitives"),
     "reliability": ("jaxintent.commands.reliability", "learn fusion reliability weights"),
     "stress": ("jaxintent.commands.stress", "batch-simulate gated robot handovers"),
+    "online": ("jaxintent.commands.online",
+               "replay a test episode's streaming posterior as the reach goes on"),
 }
 NOT_AVAILABLE = 2
 

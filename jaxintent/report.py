@@ -46,6 +46,11 @@ CAPTIONS = {
     "fusion_methods.png": "The IOP against learned weighted and Dirichlet fusion under clean "
                           "and degraded conditions, and the learned weight of each modality "
                           "(dashed: the IOP's 1): a degraded modality should lose weight.",
+    "early_intention.png": "Accuracy and entropy of each modality and of the streaming "
+                           "fusion against the fraction of the reach observed, and accuracy "
+                           "against the time left before the reach ends (band: 95 % "
+                           "bootstrap interval of the fused accuracy): where the fused curve "
+                           "rises early, a robot could start before the person finishes.",
     "gesture_primitives.png": "The learned reach primitives and the robot's handover paths "
                               "conditioned on wrist end points: the paths end beyond the wrist "
                               "by design (the taught handover offset, 10 cm in the default "
@@ -92,6 +97,9 @@ def figures(results, evaluation: SubsetEvaluation, dataset, classifiers
         "fusion_methods.png": lambda: plots.fusion_methods(results.fusion_methods,
                                                            abbreviations=key),
     }
+    if results.early_intention is not None:
+        made["early_intention.png"] = lambda: plots.early_intention(
+            results.early_intention.to_json())
     if "gesture" in classifiers.params:
         made["gesture_primitives.png"] = lambda: plots.gesture_primitives(
             classifiers.params["gesture"], dataset.gesture, dataset.scenario)
@@ -231,12 +239,42 @@ def _fusion_methods(fusion_methods: dict[str, dict[str, Any]]) -> list[str]:
     return lines
 
 
+def _early(curves) -> list[str]:
+    """The early-intention table: accuracy per fraction of the reach observed."""
+    if curves is None:
+        return []
+    d = curves.to_json()
+
+    def cell(x):
+        return "–" if x is None else f"{x:.2f}"
+
+    fractions = d["fractions"]
+    lines = ["## Early intention: while the person is still reaching", "",
+             "Accuracy from what had been observed at each fraction of the reach (test "
+             "episodes; a modality over the episodes where it had spoken, its share in "
+             "brackets at the reach's onset; the fusion is the streaming posterior over "
+             "all episodes). Timeline: every stream ends with the reach; gaze and speech "
+             "began before it.", "",
+             "| | " + " | ".join(f"{100 * f:.0f} %" for f in fractions) + " |",
+             "|---|" + "---|" * len(fractions)]
+    for name, series in d["by_fraction"].items():
+        share = series["available"][0]
+        lines.append(f"| {name} ({100 * share:.0f} %) | "
+                     + " | ".join(cell(a) for a in series["accuracy"]) + " |")
+    phase = d["phase"]["mean_abs_error"]
+    lines += ["", "Gesture phase estimate, mean absolute error against the simulator's "
+              "true phase: " + ", ".join(f"{100 * f:.0f} %: {cell(e)}"
+                                        for f, e in zip(fractions, phase, strict=True)
+                                        if e is not None) + ".", ""]
+    return lines
+
+
 def report_markdown(results, figure_files: list[str]) -> str:
     """The report: measured table beside the paper's figures, the claims, fusion methods."""
     lines = [*_header(results), "", *_subset_table(results), "", *_claims(results.claims),
              "", *_fusion_methods(results.fusion_methods),
              *_fusion_comparisons(results.fusion_comparisons), "",
-             *figure_section(figure_files)]
+             *_early(results.early_intention), *figure_section(figure_files)]
     return "\n".join(lines) + "\n"
 
 

@@ -4,8 +4,9 @@
 predicts log-probabilities for the multimodal test episodes, fuses all 2^M − 1 modality
 subsets in one jitted call, computes the paper's measures (accuracy, entropy, score
 difference) and calibration measures per subset, compares fixed and learned fusion under
-clean and degraded sensing, and writes ``results.json``, figures and ``report.md`` to
-``out``.
+clean and degraded sensing, measures early-intention curves (:mod:`jaxintent.early`:
+the streaming posterior while the person is still reaching), and writes ``results.json``,
+figures and ``report.md`` to ``out``.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import jax
 import numpy as np
 from ml_collections import config_dict
 
-from jaxintent import paper, reliability, seeds
+from jaxintent import early, paper, reliability, seeds
 from jaxintent.data.outputs import ClassifierOutputs, save_outputs
 from jaxintent.data.types import Dataset
 from jaxintent.pipeline import (
@@ -59,6 +60,7 @@ class Results(NamedTuple):
     timing_s: dict[str, float]
     versions: dict[str, str]
     machine: dict[str, str]
+    early_intention: Any = None                # early.EarlyCurves of the test episodes
 
     @property
     def all_fused(self) -> SubsetMetrics:
@@ -72,7 +74,9 @@ class Results(NamedTuple):
                  subsets=[s.to_json() for s in self.subsets], claims=self.claims.to_json(),
                  fusion_comparisons={c: {m: {k: v.to_json() for k, v in d.items()}
                                          for m, d in methods.items()}
-                                     for c, methods in self.fusion_comparisons.items()})
+                                     for c, methods in self.fusion_comparisons.items()},
+                 early_intention=None if self.early_intention is None
+                 else self.early_intention.to_json())
         return d
 
 
@@ -108,13 +112,22 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, data: str | Path | N
         claims = paper.check_claims(evaluation.metrics)
     with timings.timed("fusion_methods"):
         fusion_methods = compare_fusion(dataset, classifiers, clean, config, out / "outputs")
+    with timings.timed("early_intention"):
+        curves, stream = early.early_curves(classifiers, test, dataset.scenario, config,
+                                            final=clean["episodes"])
+        early.save_stream(stream, test.labels, dataset.scenario.intention_names,
+                          out / "outputs" / "stream-episodes.npz")
+        log.info("early intention: fused accuracy %s at %s of the reach", ", ".join(
+            f"{a:.2f}" for a in curves.by_fraction[early.FUSED]["accuracy"]),
+            "/".join(f"{f:g}" for f in curves.fractions))
     results = Results(
         config=config.to_dict(), modalities=classifiers.names,
         intentions=dataset.scenario.intention_names, labels=np.asarray(test.labels),
         subsets=evaluation.metrics, claims=claims, fusion_methods=fusion_methods,
         fusion_comparisons={c: compare_to_reference(m) for c, m in fusion_methods.items()},
         classifiers=classifiers.summary(), timing_s={}, versions=versions(),
-        machine={"platform": platform.platform(), "jax_backend": jax.default_backend()})
+        machine={"platform": platform.platform(), "jax_backend": jax.default_backend()},
+        early_intention=curves)
     with timings.timed("report"):
         report.write_report(results._replace(timing_s=timings.rounded()), evaluation,
                             dataset, classifiers, out)

@@ -25,7 +25,7 @@ MODALITIES = ("speech", "gesture", "gaze", "objects")
 INTENTIONS = ("board", "tomato", "potato", "roll", "bowl", "dressing", "coke", "towel",
               "stand_up")
 FIGURES = ("subsets.png", "entropy_per_example.png", "reliability_diagram.png",
-           "risk_coverage.png", "confusion.png", "fusion_methods.png",
+           "risk_coverage.png", "confusion.png", "fusion_methods.png", "early_intention.png",
            "gesture_primitives.png")
 TOLERANCE = 2.0  # pixels: antialiasing may put a glyph's edge a pixel past the canvas
 
@@ -144,6 +144,27 @@ def _fusion_methods(rng):
             for c in ("clean", "gaze_offset", "speech_noise")}
 
 
+def _early_curves(rng):
+    """Early-intention curves: gesture rising along the reach, the others flat."""
+    from jaxintent.early import BEFORE_END_S, EarlyCurves
+    from jaxintent.pipeline import FRACTIONS
+
+    def series(accuracy, available=1.0):
+        n = len(accuracy)
+        return {"accuracy": list(accuracy), "mean_entropy": list(rng.uniform(0.2, 2.0, n)),
+                "ece": list(rng.uniform(0.0, 0.2, n)), "available": [available] * n,
+                "accuracy_interval": [[a - 0.05, a + 0.05] for a in accuracy]}
+
+    def by(n):
+        rise = np.linspace(0.1, 0.9, n)
+        return {"speech": series(np.full(n, 0.3), 0.6), "gesture": series(rise),
+                "gaze": series(np.full(n, 0.45)), "objects": series(np.full(n, 0.5)),
+                "fused": series(np.maximum(rise, 0.6))}
+
+    return EarlyCurves(FRACTIONS, BEFORE_END_S, by(len(FRACTIONS)), by(len(BEFORE_END_S)),
+                       {"mean_abs_error": [0.02] * len(FRACTIONS)})
+
+
 @pytest.fixture(scope="module")
 def gesture_inputs():
     # The smoke config's gesture sizes (6 demonstrations per intention, 40 time samples),
@@ -169,7 +190,8 @@ def made(request, gesture_inputs):
     params, demos, scenario = gesture_inputs
     results = SimpleNamespace(subsets=evaluation.metrics, all_fused=evaluation.metrics[-1],
                               labels=labels, intentions=INTENTIONS, modalities=MODALITIES,
-                              fusion_methods=_fusion_methods(np.random.default_rng(1)))
+                              fusion_methods=_fusion_methods(np.random.default_rng(1)),
+                              early_intention=_early_curves(np.random.default_rng(2)))
     return report.figures(results, evaluation, SimpleNamespace(gesture=demos,
                                                                scenario=scenario),
                           SimpleNamespace(params={"gesture": params}))
@@ -224,3 +246,32 @@ def test_report_markdown_captions_every_figure():
     for f in FIGURES:
         image = lines.index(f"![{f}]({f})")
         assert lines[image + 2] == f"*{report.CAPTIONS[f]}*"
+
+
+def _anticipation(rng):
+    def gate(kind):
+        saved = float(rng.uniform(0.2, 0.8))
+        return {"schedule": kind, "wrong_decision_rate": float(rng.uniform(0.01, 0.05)),
+                "time_saved_s": {"estimate": saved, "low": saved - 0.1, "high": saved + 0.1}}
+
+    curve = {kind: [{"wrong_decision_rate": w, "mean_time_saved_s": 10 * w}
+                    for w in np.linspace(0.01, 0.2, 12)] for kind in ("fixed", "deadline")}
+    return {"curve": curve, "gates": {k: gate(k) for k in ("fixed", "deadline")},
+            "wait_for_the_end": {"wrong_decision_rate": 0.02}}
+
+
+def _replay(rng):
+    p = rng.dirichlet(np.ones(len(INTENTIONS)), size=11)
+    return {"episode": 3, "label": "tomato", "intentions": list(INTENTIONS),
+            "times_s": np.linspace(0, 1.0, 11).tolist(), "reach_duration_s": 1.0,
+            "posterior": p.tolist(), "modalities": list(MODALITIES),
+            "per_modality": {m: {"available": [i > 0 or m != "gesture" for i in range(11)]}
+                             for m in MODALITIES}}
+
+
+@pytest.mark.parametrize("draw", [lambda r: plots.anticipation_tradeoff(_anticipation(r)),
+                                  lambda r: plots.posterior_over_time(_replay(r))],
+                         ids=["anticipation_tradeoff", "posterior_over_time"])
+def test_the_streaming_figures_are_readable(draw):
+    fig = draw(np.random.default_rng(3))
+    assert texts_outside(fig) == [] and overlapping_labels(fig) == []

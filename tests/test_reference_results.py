@@ -49,7 +49,24 @@ def test_the_stress_reference_chose_its_thresholds_on_held_out_episodes():
 
 def test_provenance_names_command_commit_and_machine():
     provenance = json.loads((REFERENCE / "provenance.json").read_text())
-    for part in ("reproduce", "seeds", "stress", "large"):
+    for part in ("reproduce", "seeds", "stress", "large", "anticipation"):
         record = provenance[part]
         assert record["command"].startswith("jaxintent ") and len(record["commit"]) >= 40
         assert record["machine"]["cpus"] >= 1 and record["wall_time_s"] > 0
+
+
+def test_the_anticipation_reference_chose_its_early_gates_on_calibration_episodes():
+    stress = json.loads((REFERENCE / "anticipation" / "stress.json").read_text())
+    a = stress["anticipation"]
+    deployed = next(r for r in stress["settings"] if r["kind"] == "deployed")
+    assert a["wait_for_the_end"]["wrong_decision_rate"] == pytest.approx(
+        deployed["wrong_decision_rate"])
+    for row in a["gates"].values():
+        cal = row["calibration"]
+        assert (cal["calibration_wrong_decision_rate"]
+                <= cal["calibration_budget_wrong_decision_rate"] + 1e-12)
+        assert sum(row["outcomes"].values()) == stress["episodes"]
+    run = json.loads((REFERENCE / "default" / "results.json").read_text())
+    curves = run["early_intention"]
+    assert curves["by_fraction"]["fused"]["accuracy"][-1] == pytest.approx(
+        run["subsets"][-1]["accuracy"])

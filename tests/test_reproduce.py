@@ -16,7 +16,7 @@ SUBSET_KEYS = {"modalities", "accuracy", "entropy_mean", "entropy_var", "score_d
                "score_difference_var", "nll", "ece", "brier", "aurc", "confusion", "per_example",
                "intervals"}
 FIGURES = ("subsets.png", "entropy_per_example.png", "reliability_diagram.png",
-           "risk_coverage.png", "confusion.png", "fusion_methods.png")
+           "risk_coverage.png", "confusion.png", "fusion_methods.png", "early_intention.png")
 
 
 @pytest.fixture(scope="module")
@@ -98,3 +98,29 @@ def test_numbers_are_internally_consistent(run):
     full = results["subsets"][-1]
     assert results["fusion_methods"]["clean"]["iop"]["accuracy"] == pytest.approx(
         full["accuracy"], abs=1e-6)
+
+
+def test_the_stream_ends_where_the_batch_pipeline_does(run):
+    from jaxintent import early
+
+    out, results = run
+    curves = results["early_intention"]
+    fused = curves["by_fraction"]["fused"]
+    assert curves["fractions"][-1] == 1.0 and len(fused["accuracy"]) == len(curves["fractions"])
+    assert set(curves["by_fraction"]) == {*MODALITIES, "fused"}
+    # Replayed event by event, the stream's last posterior is the all-four fusion.
+    saved = early.load_stream(out / "outputs" / "stream-episodes.npz")
+    final = early.fused(saved.stream)[:, -1]
+    np.testing.assert_array_equal(final.argmax(-1),
+                                  results["subsets"][-1]["per_example"]["prediction"])
+    assert fused["accuracy"][-1] == pytest.approx(results["subsets"][-1]["accuracy"])
+    for name in MODALITIES:   # and each modality's last cut is its batch prediction
+        single = next(s for s in results["subsets"] if s["modalities"] == [name])
+        if curves["by_fraction"][name]["available"][-1] == 1.0:
+            assert curves["by_fraction"][name]["accuracy"][-1] == pytest.approx(
+                single["accuracy"])
+    # Before the reach began, gesture had not spoken.
+    assert curves["by_fraction"]["gesture"]["available"][0] < 1.0
+    assert all(e is None or 0 <= e < 0.2 for e in curves["phase"]["mean_abs_error"])
+    assert "## Early intention" in (out / "report.md").read_text()
+    assert cli.main(["online", "replay", "--run", str(out), "--episode", "0"]) == 0

@@ -27,6 +27,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="replicates of fresh calibration and test pools, to count how "
                         "often the test risk exceeds alpha (default: the config's "
                         "stress.seeds)")
+    parser.add_argument("--anticipate", action="store_true",
+                        help="also let the robot commit while the person is still reaching, "
+                        "when the streaming fused posterior passes an early gate chosen on "
+                        "calibration episodes (stress.json's 'anticipation', "
+                        "anticipation.png)")
     parser.add_argument("--out", type=Path, default=None,
                         help="output directory (default: runs/stress-<backend>)")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
@@ -44,6 +49,8 @@ def run(args: argparse.Namespace) -> int:
         overrides.append(f"stress.episodes={args.episodes}")
     if args.backend is not None:
         overrides.append(f"stress.backend={args.backend}")
+    if args.anticipate:
+        overrides.append("stress.anticipate=True")
     for flag, field in ((args.gate, "deploy"), (args.alpha, "alpha"), (args.seeds, "seeds")):
         if flag is not None:
             overrides.append(f"stress.{field}={flag}")

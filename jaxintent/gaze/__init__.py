@@ -17,17 +17,30 @@ marked unavailable (``"mask"``), so that fusion leaves gaze out of that episode;
 then holds ``UNAVAILABLE`` (0.0) in every entry, the project's one rule
 (:mod:`jaxintent.modality`).
 
+Streaming (:func:`predict_prefix`): a cut ``before_end`` seconds before the episode's end
+sees the recording's first ``T - before_end * 250`` samples and classifies the mean ray of
+their last ``last_samples`` valid samples, fewer early on; below ``min_valid_samples``
+valid samples the cut is unavailable (never an error: the stream waits for more gaze).
+
 :data:`MODALITY` is the gaze classifier as a :class:`jaxintent.modality.Modality`.
 """
 
 
-from jaxintent.gaze._classifier import default_config, fit, load, predict_episodes, save
-from jaxintent.gaze._features import features, mean_ray, ray_distances
+from jaxintent.gaze._classifier import (
+    default_config,
+    fit,
+    load,
+    predict_episodes,
+    predict_prefix,
+    save,
+)
+from jaxintent.gaze._features import features, mean_ray, prefix_features, ray_distances
 from jaxintent.modality import Modality
 from jaxintent.svm import SVMParams, predict_log_proba
 
 __all__ = ["MODALITY", "SVMParams", "default_config", "features", "fit", "load", "mean_ray",
-           "predict_episodes", "predict_log_proba", "ray_distances", "save"]
+           "predict_episodes", "predict_log_proba", "predict_prefix", "prefix_features",
+           "ray_distances", "save"]
 
 
 def _fit_modality(data, scenario, config, *, key, progress=False) -> SVMParams:
@@ -39,4 +52,5 @@ def _fit_modality(data, scenario, config, *, key, progress=False) -> SVMParams:
 
 MODALITY = Modality(name="gaze", train_field="gaze", episode_field="gaze",
                     default_config=default_config, fit=_fit_modality,
-                    predict_episodes=predict_episodes, save=save, load=load)
+                    predict_episodes=predict_episodes, save=save, load=load,
+                    predict_prefix=predict_prefix)

@@ -11,7 +11,7 @@ from ml_collections import config_dict
 
 from jaxintent import checkpoint, svm
 from jaxintent.data.types import Episodes, GazeRecordings
-from jaxintent.gaze._features import features
+from jaxintent.gaze._features import features, prefix_features
 from jaxintent.modality import UNAVAILABLE
 from jaxintent.scenario import Scenario
 from jaxintent.svm import SVMParams, predict_log_proba
@@ -76,6 +76,42 @@ def predict_episodes(params: SVMParams, episodes: Episodes, scenario: Scenario,
     log_probs = predict_log_proba(params, jnp.asarray(np.where(available[:, None], x, 0.0),
                                                       params.mean.dtype))
     return jnp.where(mask[:, None], log_probs, UNAVAILABLE), mask
+
+
+def predict_prefix(params: SVMParams, episodes: Episodes, scenario: Scenario,
+                   config: config_dict.ConfigDict, before_end):
+    """Gaze log-probabilities from the gaze seen so far, for streaming.
+
+    Cut f of episode e is taken ``before_end[e, f]`` seconds before the episode's end
+    (where its gaze recording ends, ``T`` samples at ``sample_rate``); the SVM sees the
+    mean ray of the prefix's last ``last_samples`` valid samples, fewer early on
+    (:func:`jaxintent.gaze.prefix_features`). At ``before_end = 0`` this is
+    :func:`predict_episodes`. A prefix with fewer than ``min_valid_samples`` valid samples,
+    a cut before the recording's start included, is unavailable with ``UNAVAILABLE`` rows,
+    whatever ``too_few_samples`` says. All cuts are one jitted, vmapped computation.
+
+    Args:
+      params: a fitted gaze classifier.
+      episodes: the test set; ``episodes.gaze`` holds one recording per episode.
+      scenario: gives the K locations of interest.
+      config: the ``gaze`` config.
+      before_end: [E, F] seconds before the end of each episode (>= 0).
+
+    Returns:
+      ``(log_probs [E, F, K], available [E, F] bool)``.
+
+    Raises:
+      ValueError: for a ``before_end`` that is not [E, F], negative or NaN (naming it), a
+        bad config or malformed recordings.
+    """
+    x, available = prefix_features(episodes.gaze, scenario, config, before_end)
+    e, f, k = x.shape
+    mask = jnp.asarray(available)
+    # Unavailable rows of x are NaN; zeros keep the SVM's outputs finite before the mask.
+    flat = np.where(available[..., None], x, 0.0).reshape(e * f, k)
+    log_probs = predict_log_proba(params, jnp.asarray(flat, params.mean.dtype))
+    log_probs = log_probs.reshape(e, f, params.num_classes)
+    return jnp.where(mask[..., None], log_probs, UNAVAILABLE), mask
 
 
 def save(params: SVMParams, path: str | Path) -> Path:

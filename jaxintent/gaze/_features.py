@@ -13,26 +13,35 @@ import numpy as np
 from ml_collections import config_dict
 
 from jaxintent.data.types import GazeRecordings
+from jaxintent.modality import check_before_end, observed_samples
 from jaxintent.scenario import Scenario
 
 _POLICIES = ("error", "mask")
 
 
-def mean_ray(directions: jax.Array, eye: jax.Array, last: int):
+def mean_ray(directions: jax.Array, eye: jax.Array, last: int,
+             observed: jax.Array | None = None):
     """Mean gaze ray over the last ``last`` valid samples of one recording.
+
+    Fewer valid samples than ``last`` are all averaged; with none, the ray is NaN and
+    ``num_valid`` says so.
 
     Args:
       directions: [T, 3] gaze directions (any non-zero length; NaN rows are invalid).
       eye: [T, 3] eye positions (NaN rows are invalid).
       last: how many of the latest valid samples to average.
+      observed: [T] bool, the samples seen so far (a streaming prefix is a mask over the
+        fixed-length recording, so every prefix has one shape); ``None``: all of them.
 
     Returns:
       ``(origin [3], direction [3] unit, num_valid [])``: the mean eye position, the
-      normalised mean unit direction, and the number of valid samples in the recording.
+      normalised mean unit direction, and the number of valid (observed) samples.
     """
     norm = jnp.linalg.norm(directions, axis=-1, keepdims=True)
     valid = (jnp.all(jnp.isfinite(directions), axis=-1) & jnp.all(jnp.isfinite(eye), axis=-1)
              & (norm[:, 0] > 0))
+    if observed is not None:
+        valid = valid & observed
     rank_from_end = jnp.cumsum(valid[::-1])[::-1]          # 1 at the latest valid sample
     use = (valid & (rank_from_end <= last))[:, None]
     count = jnp.maximum(jnp.sum(use), 1)
@@ -48,6 +57,23 @@ def ray_distances(origin: jax.Array, direction: jax.Array, points: jax.Array) ->
     v = points - origin[None]
     along = jnp.maximum(v @ direction, 0.0)
     return jnp.linalg.norm(v - along[:, None] * direction[None], axis=-1)
+
+
+def _checked(recordings: GazeRecordings, config: config_dict.ConfigDict):
+    """``(directions, eye)`` [N, T, 3] numpy arrays; ``ValueError`` for a bad config or
+    malformed recordings."""
+    if config.too_few_samples not in _POLICIES:
+        raise ValueError(f"gaze.too_few_samples must be one of {_POLICIES}, got "
+                         f"{config.too_few_samples!r}")
+    if not 1 <= config.min_valid_samples <= config.last_samples:
+        raise ValueError(f"gaze.min_valid_samples must lie in [1, last_samples="
+                         f"{config.last_samples}], got {config.min_valid_samples}")
+    directions = np.asarray(recordings.directions)
+    eye = np.asarray(recordings.eye)
+    if directions.ndim != 3 or directions.shape[-1] != 3 or eye.shape != directions.shape:
+        raise ValueError(f"gaze recordings: directions and eye must both be [N, T, 3]; got "
+                         f"{directions.shape} and {eye.shape}")
+    return directions, eye
 
 
 @functools.partial(jax.jit, static_argnames="last")
@@ -76,17 +102,7 @@ def features(recordings: GazeRecordings, scenario: Scenario, config: config_dict
       ValueError: for malformed recordings, a bad config, or, with
         ``too_few_samples="error"``, a recording with too few valid samples.
     """
-    if config.too_few_samples not in _POLICIES:
-        raise ValueError(f"gaze.too_few_samples must be one of {_POLICIES}, got "
-                         f"{config.too_few_samples!r}")
-    if not 1 <= config.min_valid_samples <= config.last_samples:
-        raise ValueError(f"gaze.min_valid_samples must lie in [1, last_samples="
-                         f"{config.last_samples}], got {config.min_valid_samples}")
-    directions = np.asarray(recordings.directions)
-    eye = np.asarray(recordings.eye)
-    if directions.ndim != 3 or directions.shape[-1] != 3 or eye.shape != directions.shape:
-        raise ValueError(f"gaze recordings: directions and eye must both be [N, T, 3]; got "
-                         f"{directions.shape} and {eye.shape}")
+    directions, eye = _checked(recordings, config)
     dtype = jnp.result_type(float)
     x, num_valid = _features(jnp.asarray(directions, dtype), jnp.asarray(eye, dtype),
                              jnp.asarray(scenario.locations, dtype), last=int(config.last_samples))
@@ -99,5 +115,54 @@ def features(recordings: GazeRecordings, scenario: Scenario, config: config_dict
             f"gaze.min_valid_samples={config.min_valid_samples} (recording: valid samples "
             f"{dict(zip(bad[:5].tolist(), num_valid[bad[:5]].tolist(), strict=True))}); set "
             f"gaze.too_few_samples='mask' to leave gaze out of such episodes instead")
+    x[~available] = np.nan
+    return x, available
+
+
+@functools.partial(jax.jit, static_argnames="last")
+def _prefix_features(directions, eye, observed, locations, last):
+    """[E, F, K] distances and [E, F] valid counts of the prefixes of ``observed`` [E, F]
+    samples: one masked ``mean_ray`` per cut, all cuts of all episodes in one vmap."""
+    time = jnp.arange(directions.shape[1])
+
+    def one(d, e, n):
+        origin, direction, num_valid = mean_ray(d, e, last, observed=time < n)
+        return ray_distances(origin, direction, locations), num_valid
+
+    return jax.vmap(jax.vmap(one, in_axes=(None, None, 0)))(directions, eye, observed)
+
+
+def prefix_features(recordings: GazeRecordings, scenario: Scenario,
+                    config: config_dict.ConfigDict, before_end):
+    """Gaze features of each recording's prefixes, for streaming.
+
+    Cut f of recording e holds its first ``T - before_end[e, f] * sample_rate`` samples
+    (every recording ends when the episode does); its feature is that of :func:`features`
+    on the prefix: the mean ray of its last ``last_samples`` valid samples, or of all of
+    them early on.
+
+    Args:
+      recordings: E gaze streams (directions and eye positions [E, T, 3]).
+      scenario: gives the K locations of interest.
+      config: ``default_config()`` or an override.
+      before_end: [E, F] seconds before the end (>= 0; ``inf`` is before the start).
+
+    Returns:
+      ``(X [E, F, K], available [E, F])`` numpy arrays, NaN in rows that are not available:
+      prefixes with fewer than ``min_valid_samples`` valid samples, whatever
+      ``too_few_samples`` says (a stream waits for more gaze; it never raises for that).
+
+    Raises:
+      ValueError: for malformed recordings, a bad config, or a bad ``before_end``.
+    """
+    directions, eye = _checked(recordings, config)
+    b = check_before_end(before_end, directions.shape[0], name="gaze: before_end")
+    observed = observed_samples(directions.shape[1], b, float(recordings.sample_rate))
+    dtype = jnp.result_type(float)
+    x, num_valid = _prefix_features(jnp.asarray(directions, dtype), jnp.asarray(eye, dtype),
+                                    jnp.asarray(observed), jnp.asarray(scenario.locations, dtype),
+                                    last=int(config.last_samples))
+    x, num_valid = np.array(x), np.asarray(num_valid)
+    available = num_valid >= config.min_valid_samples
     x[~available] = np.nan
     return x, available

@@ -15,7 +15,13 @@ import jax.numpy as jnp
 from jaxintent.data.types import Reaches
 from jaxintent.gaussian import mvn_log_prob
 from jaxintent.gesture import _promp as promp
-from jaxintent.gesture._interaction import MoIPParams, _joint_weights, _params, _prepare
+from jaxintent.gesture._interaction import (
+    MoIPParams,
+    _duration_prior,
+    _joint_weights,
+    _params,
+    _prepare,
+)
 from jaxintent.scenario import Scenario
 
 
@@ -91,10 +97,12 @@ def fit_em(reaches: Reaches, scenario: Scenario, config, *, key: jax.Array,
 
     Returns:
       ``(params, log_likelihood [iterations])``; ``params.log_prior`` holds the mixture
-      weights π_c and ``params.robot_duration`` the responsibility-weighted mean robot
-      durations.
+      weights π_c, ``params.robot_duration`` the responsibility-weighted mean robot
+      durations and ``params.human_log_duration_mean/std`` the responsibility-weighted
+      moments of the log human durations (the std floored as :func:`fit` floors it).
     """
-    trajectories, labels, durations = _prepare(reaches, scenario, config, "gesture.fit_em")
+    trajectories, labels, durations, human_durations = _prepare(reaches, scenario, config,
+                                                                "gesture.fit_em")
     c = scenario.num_intentions if num_components is None else int(num_components)
     n = trajectories.shape[0]
     if not 1 <= c <= n:
@@ -121,5 +129,6 @@ def fit_em(reaches: Reaches, scenario: Scenario, config, *, key: jax.Array,
                                           iterations=int(iterations))
     duration = (r.T @ jnp.asarray(durations, r.dtype)) / jnp.sum(r, axis=0)
     return _params(log_prior, mean, cov, centers, width, float(config.observation_noise),
-                   trajectories.shape[1], duration), history
+                   trajectories.shape[1], duration,
+                   *_duration_prior(jnp.asarray(human_durations, r.dtype), r)), history
 

@@ -25,40 +25,22 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from ml_collections import config_dict
 
 from jaxintent import checkpoint
 from jaxintent.data.types import Episodes, Reaches
 from jaxintent.gaussian import conditioning_gain, mvn_log_prob
 from jaxintent.gesture import _promp as promp
+from jaxintent.gesture._config import _check_config
 from jaxintent.modality import UNAVAILABLE
 from jaxintent.scenario import Scenario
 
 HUMAN_DOFS = 3   # wrist x, y, z (m, scene frame)
 ROBOT_DOFS = 7   # arm joint angles (rad)
-PRIORS = ("uniform", "frequency")
-CHECKPOINT_FORMAT = "jaxintent.gesture.MoIPParams/1"
-
-
-def default_config() -> config_dict.ConfigDict:
-    """Hyper-parameters of the gesture model, each with the reason for its value."""
-    c = config_dict.ConfigDict()
-    c.num_basis = 10          # per dof: a reach is one smooth stroke; 10 bases fit it to < 1 mm
-    c.basis_width = 0.06      # phase units, about half the centre spacing 1/9: neighbours
-    #                           overlap (0.66 at the midpoint), so the fit stays smooth
-    c.ridge = 1e-4            # λ of the weight regression: small against ΦᵀΦ (entries ≈ T/B),
-    #                           it only keeps the solve well posed in float32
-    c.covariance_regularization = 1e-6  # ε on the weight covariance (m² or rad²): 30 demos
-    #                           cannot span 100 weights; 1 mm / 1 mrad of slack is far below
-    #                           the demonstrated spread (centimetres, tenths of radians)
-    c.observation_noise = 0.005  # m per axis, R: the last tracked point differs from the
-    #                           primitive's end by marker noise, tremor and fit error (mm)
-    c.time_samples = 100      # phase grid for demos and conditioned robot trajectories:
-    #                           about one sample per tracker frame of a 1 s reach
-    c.min_samples = 12        # a recording of fewer samples (0.1 s at 120 Hz) is no reach
-    c.prior = "uniform"       # "uniform" or "frequency" (class frequencies of the demos):
-    #                           the kitchen intentions are equally likely a priori
-    return c
+CHECKPOINT_FORMAT = "jaxintent.gesture.MoIPParams/2"
+_FORMAT_STEM = "jaxintent.gesture.MoIPParams/"  # /2 added the human duration prior
+# Floor of the log-duration spread: movement times vary 5-10 % between repetitions, and
+# demonstrations all of one length would collapse the prefix model's duration grid.
+MIN_LOG_DURATION_STD = 0.05
 
 
 class MoIPParams(NamedTuple):
@@ -73,6 +55,8 @@ class MoIPParams(NamedTuple):
     phase: jax.Array           # [T_r] phase grid of the conditioned robot trajectories
     robot_duration: jax.Array  # [K] mean duration of the robot demonstrations (s), to time
     #                            the phase of a conditioned trajectory
+    human_log_duration_mean: jax.Array  # [K] mean log duration of the human demos (log s)
+    human_log_duration_std: jax.Array   # [K] its std (≥ MIN_LOG_DURATION_STD): prefix prior
 
 
 def _end_point_observation(params: MoIPParams) -> jax.Array:
@@ -81,17 +65,6 @@ def _end_point_observation(params: MoIPParams) -> jax.Array:
                                  params.width, HUMAN_DOFS)
     robot = jnp.zeros((HUMAN_DOFS, params.mean.shape[-1] - h.shape[1]), h.dtype)
     return jnp.concatenate([h, robot], axis=1)
-
-
-def _check_config(config) -> None:
-    if config.prior not in PRIORS:
-        raise ValueError(f"gesture.prior must be one of {PRIORS}, got {config.prior!r}")
-    for field in ("num_basis", "time_samples", "min_samples"):
-        if int(config[field]) < 2:
-            raise ValueError(f"gesture.{field} must be at least 2, got {config[field]}")
-    for field in ("basis_width", "observation_noise"):
-        if not config[field] > 0:
-            raise ValueError(f"gesture.{field} must be positive, got {config[field]}")
 
 
 def fit(reaches: Reaches, scenario: Scenario, config) -> MoIPParams:
@@ -114,7 +87,7 @@ def fit(reaches: Reaches, scenario: Scenario, config) -> MoIPParams:
         range, intentions with fewer than two demonstrations, or a malformed recording
         (wrong shape, too short, NaN) -- each naming what is wrong.
     """
-    trajectories, labels, durations = _prepare(reaches, scenario, config, "gesture.fit")
+    trajectories, labels, durations, human = _prepare(reaches, scenario, config, "gesture.fit")
     k = scenario.num_intentions
     counts = np.bincount(labels, minlength=k)
     if np.any(counts < 2):
@@ -125,7 +98,8 @@ def fit(reaches: Reaches, scenario: Scenario, config) -> MoIPParams:
     log_prior = (np.full(k, -np.log(k)) if config.prior == "uniform"
                  else np.log(counts / counts.sum()))
     return _fit(trajectories, jnp.asarray(labels), jnp.asarray(log_prior, jnp.float32),
-                jnp.asarray(robot_duration, jnp.float32), num_intentions=k,
+                jnp.asarray(robot_duration, jnp.float32),
+                jnp.asarray(human, jnp.float32), num_intentions=k,
                 num_basis=int(config.num_basis), width=float(config.basis_width),
                 ridge=float(config.ridge),
                 regularization=float(config.covariance_regularization),
@@ -136,7 +110,7 @@ def _prepare(reaches: Reaches, scenario: Scenario, config, name: str):
     """Checks paired demonstrations and brings them to the phase grid (host side).
 
     Returns:
-      ``(trajectories [N, T, 10] float32, labels [N] int, robot durations [N] s)``.
+      ``(trajectories [N, T, 10] float32, labels [N] int, robot and human durations [N] s)``.
     """
     _check_config(config)
     k = scenario.num_intentions
@@ -160,13 +134,24 @@ def _prepare(reaches: Reaches, scenario: Scenario, config, name: str):
     robot = promp.time_normalise(reaches.robot, n, num_dofs=ROBOT_DOFS,
                                  min_samples=config.min_samples, name="reaches.robot")
     durations = np.array([(len(r) - 1) / reaches.sample_rate for r in reaches.robot])
+    human_durations = np.array([(len(h) - 1) / reaches.sample_rate for h in reaches.human])
     trajectories = jnp.asarray(np.concatenate([human, robot], axis=2), jnp.float32)
-    return trajectories, labels, durations
+    return trajectories, labels, durations, human_durations
+
+
+def _duration_prior(durations, weights):
+    """``(mean [K], std [K])`` of the log of durations [N] (s) under per-intention weights
+    [N, K] (one-hot labels or EM responsibilities); the std floored (MIN_LOG_DURATION_STD)."""
+    log_duration = jnp.log(durations)
+    total = jnp.sum(weights, axis=0)
+    mean = log_duration @ weights / total
+    var = jnp.sum(weights * jnp.square(log_duration[:, None] - mean[None, :]), axis=0) / total
+    return mean, jnp.maximum(jnp.sqrt(var), MIN_LOG_DURATION_STD)
 
 
 @jax.jit(static_argnames=("num_intentions", "num_basis"))
-def _fit(trajectories, labels, log_prior, robot_duration, *, num_intentions, num_basis,
-         width, ridge, regularization, noise) -> MoIPParams:
+def _fit(trajectories, labels, log_prior, robot_duration, human_durations, *, num_intentions,
+         num_basis, width, ridge, regularization, noise) -> MoIPParams:
     """Jitted core of :func:`fit` on time-normalised [N, T, 10] joint trajectories."""
     dtype = trajectories.dtype
     centers = promp.centers(num_basis).astype(dtype)
@@ -176,17 +161,18 @@ def _fit(trajectories, labels, log_prior, robot_duration, *, num_intentions, num
     mean, cov = jax.vmap(promp.weight_distribution, in_axes=(None, None, 0))(
         weights, regularization, masks)
     return _params(log_prior, mean, cov, centers, width, noise, trajectories.shape[1],
-                   robot_duration)
+                   robot_duration, *_duration_prior(human_durations, masks.T.astype(dtype)))
 
 
-def _params(log_prior, mean, cov, centers, width, noise, num_samples, robot_duration
-            ) -> MoIPParams:
-    """Bundles a fitted mixture with its basis, observation noise and phase grid."""
+def _params(log_prior, mean, cov, centers, width, noise, num_samples, robot_duration,
+            log_duration_mean, log_duration_std) -> MoIPParams:
+    """Bundles a fitted mixture with its basis, noise, phase grid and duration priors."""
     dtype = mean.dtype
     return MoIPParams(log_prior=log_prior, mean=mean, cov=cov, centers=centers, width=width,
                       noise_cov=noise**2 * jnp.eye(HUMAN_DOFS, dtype=dtype),
                       phase=jnp.linspace(0.0, 1.0, num_samples, dtype=dtype),
-                      robot_duration=robot_duration)
+                      robot_duration=robot_duration, human_log_duration_mean=log_duration_mean,
+                      human_log_duration_std=log_duration_std)
 
 
 @jax.jit
@@ -356,6 +342,12 @@ def load(path: str | Path) -> MoIPParams:
     """Reads a mixture written by :func:`save`.
 
     Raises:
-      ValueError: naming the file, if it is not a gesture checkpoint.
+      ValueError: naming the file, if it is not a current gesture checkpoint (old: refit).
     """
-    return checkpoint.load(MoIPParams, path, format=CHECKPOINT_FORMAT)
+    try:
+        return checkpoint.load(MoIPParams, path, format=CHECKPOINT_FORMAT)
+    except ValueError as error:
+        if f"(format '{_FORMAT_STEM}" not in str(error):  # not an older gesture checkpoint
+            raise
+        raise ValueError(f"{error}: it predates the human duration prior; refit the gesture "
+                         "model (jaxintent.gesture.fit) and save it again") from None

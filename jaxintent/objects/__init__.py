@@ -6,18 +6,27 @@ not detected, takes the fixed value ``outside_distance`` (where exactly a put-aw
 object stands says nothing about the intention). A probabilistic linear SVM
 (``jaxintent.svm``) classifies them. Every scene is available: an empty table is
 information too, so no row is ever ``UNAVAILABLE`` (the project's one rule for
-unavailable observations, :mod:`jaxintent.modality`).
+unavailable observations, :mod:`jaxintent.modality`). The scene is visible from an
+episode's start, so streaming (:func:`predict_prefix`) gives the batch prediction at
+every cut.
 
 :data:`MODALITY` is the scene-object classifier as a :class:`jaxintent.modality.Modality`.
 """
 
 from jaxintent.modality import Modality
-from jaxintent.objects._classifier import default_config, fit, load, predict_episodes, save
+from jaxintent.objects._classifier import (
+    default_config,
+    fit,
+    load,
+    predict_episodes,
+    predict_prefix,
+    save,
+)
 from jaxintent.objects._features import area_distances, features
 from jaxintent.svm import SVMParams, predict_log_proba
 
 __all__ = ["MODALITY", "SVMParams", "area_distances", "default_config", "features", "fit",
-           "load", "predict_episodes", "predict_log_proba", "save"]
+           "load", "predict_episodes", "predict_log_proba", "predict_prefix", "save"]
 
 
 def _fit_modality(data, scenario, config, *, key, progress=False) -> SVMParams:
@@ -29,4 +38,5 @@ def _fit_modality(data, scenario, config, *, key, progress=False) -> SVMParams:
 
 MODALITY = Modality(name="objects", train_field="objects", episode_field="objects",
                     default_config=default_config, fit=_fit_modality,
-                    predict_episodes=predict_episodes, save=save, load=load)
+                    predict_episodes=predict_episodes, save=save, load=load,
+                    predict_prefix=predict_prefix)

@@ -6,10 +6,12 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from ml_collections import config_dict
 
 from jaxintent import checkpoint, svm
 from jaxintent.data.types import Episodes, ObjectPlacements
+from jaxintent.modality import check_before_end
 from jaxintent.objects._features import features
 from jaxintent.scenario import Scenario
 from jaxintent.svm import SVMParams, predict_log_proba
@@ -65,6 +67,31 @@ def predict_episodes(params: SVMParams, episodes: Episodes, scenario: Scenario,
     """
     x, available = features(episodes.objects, scenario, config)
     return predict_log_proba(params, jnp.asarray(x, params.mean.dtype)), jnp.asarray(available)
+
+
+def predict_prefix(params: SVMParams, episodes: Episodes, scenario: Scenario,
+                   config: config_dict.ConfigDict, before_end):
+    """Scene-object log-probabilities at each cut of a stream: the batch prediction.
+
+    The scene is on the table from the episode's start, so every cut, however early,
+    sees all of it: the row of :func:`predict_episodes`, available where it is.
+
+    Args:
+      params, episodes, scenario, config: as for :func:`predict_episodes`.
+      before_end: [E, F] seconds before the end of each episode (>= 0).
+
+    Returns:
+      ``(log_probs [E, F, K], available [E, F] bool)``.
+
+    Raises:
+      ValueError: for a ``before_end`` that is not [E, F], negative or NaN (naming it).
+    """
+    b = check_before_end(before_end, np.shape(episodes.objects.positions)[0],
+                         name="objects: before_end")
+    log_probs, available = predict_episodes(params, episodes, scenario, config)
+    e, f = b.shape
+    return (jnp.broadcast_to(log_probs[:, None], (e, f, log_probs.shape[-1])),
+            jnp.broadcast_to(available[:, None], (e, f)))
 
 
 def save(params: SVMParams, path: str | Path) -> Path:

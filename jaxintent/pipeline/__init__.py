@@ -2,8 +2,9 @@
 
 Between the modalities and the applications: ``reproduce`` and the stress test train
 with :func:`train`, classify episodes with :func:`predict` and measure fused subsets with
-:func:`evaluate_all_subsets`; none of them names a modality, they iterate
-:mod:`~jaxintent.pipeline.registry`.
+:func:`evaluate_all_subsets`; :func:`predict_stream` gives each modality's prediction
+from observation prefixes for streaming (:mod:`jaxintent.online`). None of them names a
+modality: they iterate :mod:`~jaxintent.pipeline.registry`.
 """
 
 from jaxintent.pipeline import registry
@@ -14,8 +15,16 @@ from jaxintent.pipeline._evaluate import (
     evaluate_all_subsets,
     subset_metrics,
 )
+from jaxintent.pipeline._stream import (
+    FRACTIONS,
+    Stream,
+    cuts_at_fractions,
+    predict_stream,
+    reach_durations,
+)
 from jaxintent.pipeline._train import Classifiers, Predictions, predict, train
 
-__all__ = ["Classifiers", "Predictions", "SubsetEvaluation", "SubsetMetrics",
-           "compare_to_reference", "evaluate_all_subsets", "predict", "registry",
+__all__ = ["FRACTIONS", "Classifiers", "Predictions", "Stream", "SubsetEvaluation",
+           "SubsetMetrics", "compare_to_reference", "cuts_at_fractions",
+           "evaluate_all_subsets", "predict", "predict_stream", "reach_durations", "registry",
            "subset_metrics", "train"]

@@ -6,6 +6,7 @@ so importing it leaves a notebook's backend alone. Write a figure with :func:`sa
 """
 
 from jaxintent.plots._common import save
+from jaxintent.plots._early import early_intention, posterior_over_time
 from jaxintent.plots._fusion import fusion_methods
 from jaxintent.plots._gesture import gesture_primitives
 from jaxintent.plots._report import (
@@ -16,9 +17,10 @@ from jaxintent.plots._report import (
     risk_coverage,
     subsets,
 )
-from jaxintent.plots._stress import gate_risk_coverage
+from jaxintent.plots._stress import anticipation_tradeoff, gate_risk_coverage
 
 __all__ = [
-    "ECE_BINS", "confusions", "entropy_per_example", "fusion_methods", "gate_risk_coverage",
-    "gesture_primitives", "reliability_diagrams", "risk_coverage", "save", "subsets",
+    "ECE_BINS", "anticipation_tradeoff", "confusions", "early_intention",
+    "entropy_per_example", "fusion_methods", "gate_risk_coverage", "gesture_primitives",
+    "posterior_over_time", "reliability_diagrams", "risk_coverage", "save", "subsets",
 ]

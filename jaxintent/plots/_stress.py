@@ -34,3 +34,42 @@ def gate_risk_coverage(curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
     ax.legend()
     fig.tight_layout()
     return fig
+
+
+def anticipation_tradeoff(anticipation: Mapping) -> Figure:
+    """Reach time saved against wrong decisions, over the early gate's thresholds.
+
+    Args:
+      anticipation: ``stress.json``'s ``anticipation`` section: its ``curve`` (per
+        schedule, the test points of every threshold candidate), its calibrated
+        ``gates`` and the ``wait_for_the_end`` baseline.
+
+    Returns:
+      A figure of one panel: a curve per schedule, the calibrated gates as stars with
+      their bootstrap interval of the time saved, the wait-for-the-end gate at zero.
+    """
+    fig = Figure(figsize=(6, 4.2))
+    ax = fig.subplots()
+    colours = {}
+    for kind, points in anticipation["curve"].items():
+        pts = sorted((p["wrong_decision_rate"], p["mean_time_saved_s"]) for p in points)
+        if pts:
+            x, y = zip(*pts, strict=True)
+            (line,) = ax.plot(x, y, marker="o", ms=3, label=f"{kind} early gate (thresholds)")
+            colours[kind] = line.get_color()
+    for kind, row in anticipation["gates"].items():
+        saved = row["time_saved_s"]
+        ax.errorbar([row["wrong_decision_rate"]], [saved["estimate"]],
+                    yerr=[[saved["estimate"] - saved["low"]], [saved["high"] - saved["estimate"]]],
+                    marker="*", ms=12, color=colours.get(kind, "k"), mec="k", zorder=3,
+                    label=f"{kind}: chosen on calibration")
+    wait = anticipation["wait_for_the_end"]
+    ax.scatter([wait["wrong_decision_rate"]], [0.0], color="k", marker="x", zorder=3,
+               label="wait for the end of the reach")
+    ax.set_xlabel("wrong decisions per episode (test)")
+    ax.set_ylabel("mean time saved per episode (s)")
+    ax.set_title("Anticipatory handovers: time saved against wrong commits")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig

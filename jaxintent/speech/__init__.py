@@ -9,25 +9,36 @@ distribution.
     log_p = speech.predict_log_proba(model, waveform)       # [K]
     speech.save(model, "runs/speech.msgpack"); model = speech.load("runs/speech.msgpack")
 
-``MODALITY`` bundles ``fit``, ``predict_episodes``, ``save`` and ``load`` for the pipeline
-(``jaxintent.modality.Modality``).
+For streaming, ``speech.predict_prefix`` scores the same windows as audio arrives: each
+intention's keyword maximum over the windows completed so far, renormalised the same way.
+
+``MODALITY`` bundles ``fit``, ``predict_episodes``, ``predict_prefix``, ``save`` and
+``load`` for the pipeline (``jaxintent.modality.Modality``).
 """
 
 from jaxintent.modality import Modality
 from jaxintent.speech._checkpoint import load, save
 from jaxintent.speech._mfcc import dct_matrix, mel_filterbank, mfcc, num_frames
 from jaxintent.speech._models import MODELS, CnnTradPool2, Res8, flops_per_example, make_model
-from jaxintent.speech._spotting import evaluate, predict_episodes, predict_log_proba
+from jaxintent.speech._spotting import (
+    evaluate,
+    predict_episodes,
+    predict_log_proba,
+    predict_prefix,
+    prefix_keyword_scores,
+)
 from jaxintent.speech._train import default_config, fit, split_by_speaker
 from jaxintent.speech._types import SILENCE, UNKNOWN, SpeechModel, TrainingRecord
 
 MODALITY = Modality(name="speech", train_field="keywords", episode_field="speech",
                     default_config=default_config, fit=fit, predict_episodes=predict_episodes,
-                    save=save, load=load, summary=SpeechModel.summary)
+                    save=save, load=load, summary=SpeechModel.summary,
+                    predict_prefix=predict_prefix)
 
 __all__ = [
     "MODALITY", "MODELS", "SILENCE", "UNKNOWN", "CnnTradPool2", "Res8", "SpeechModel",
     "TrainingRecord", "dct_matrix", "default_config", "evaluate", "fit", "flops_per_example",
     "load", "make_model", "mel_filterbank", "mfcc", "num_frames", "predict_episodes",
-    "predict_log_proba", "save", "split_by_speaker",
+    "predict_log_proba", "predict_prefix", "prefix_keyword_scores", "save",
+    "split_by_speaker",
 ]

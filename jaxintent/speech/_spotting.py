@@ -12,7 +12,7 @@ from ml_collections import config_dict
 
 from jaxintent import metrics
 from jaxintent.data.types import SAMPLE_RATE, Episodes
-from jaxintent.modality import UNAVAILABLE
+from jaxintent.modality import UNAVAILABLE, check_before_end, observed_samples
 from jaxintent.scenario import Scenario
 from jaxintent.speech._mfcc import mfcc
 from jaxintent.speech._types import CLIP, SPECIAL_LABELS, SpeechModel, samples
@@ -31,7 +31,7 @@ def predict_log_proba(model: SpeechModel, waveform: np.ndarray, *,
     renormalising: a sentence without any keyword still gets a distribution over
     intentions, flat only as far as its keyword scores are equal; the spotter never
     says "no intention". A sentence shorter than one second is zero-padded (centred) to
-    one window.
+    one window. :func:`predict_prefix` spots the same windows as audio arrives.
 
     Args:
       model: a trained ``SpeechModel``.
@@ -43,13 +43,7 @@ def predict_log_proba(model: SpeechModel, waveform: np.ndarray, *,
       [K] log-probabilities over the model's intentions.
     """
     x = _check_waveform(waveform, sample_rate)
-    windows = _windows(x, window_hop or model.window_hop)
-    # Pad the window count to a power of two so that sentences of similar length share
-    # one compilation; padded windows are masked out of the maximum.
-    bucket = 1 << (len(windows) - 1).bit_length()
-    valid = np.arange(bucket) < len(windows)
-    padded = np.zeros((bucket, CLIP), np.float32)
-    padded[:len(windows)] = windows
+    padded, valid = _bucketed(_windows(x, window_hop or model.window_hop))
     return _spot(model.module, model.variables, jnp.asarray(padded), jnp.asarray(valid))
 
 
@@ -69,19 +63,111 @@ def predict_episodes(model: SpeechModel, episodes: Episodes, scenario: Scenario,
       ``UNAVAILABLE`` (0.0) in every entry, which is no distribution; fusion ignores it
       through ``available`` (``jaxintent.modality``).
     """
-    if tuple(model.intentions) != scenario.intention_names:
-        raise ValueError(f"speech model was trained for intentions {list(model.intentions)}, "
-                         f"but the scenario has {list(scenario.intention_names)}")
+    _check_intentions(model, scenario)
     hop = samples(config.window_hop_ms)
     k = len(model.intentions)
     rows, available = [], []
     for waveform in episodes.speech.audio:
         x = np.asarray(waveform)
-        usable = x.ndim == 1 and x.size > 0 and bool(np.all(np.isfinite(x)))
+        usable = _usable(x)
         rows.append(predict_log_proba(model, x, window_hop=hop) if usable
                     else jnp.full((k,), UNAVAILABLE, jnp.float32))
         available.append(usable)
     return jnp.stack(rows) if rows else jnp.zeros((0, k)), jnp.asarray(available, bool)
+
+
+def prefix_keyword_scores(model: SpeechModel, episodes: Episodes, scenario: Scenario,
+                          config: config_dict.ConfigDict, before_end
+                          ) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Each intention's keyword score over the windows completed so far, for streaming.
+
+    The windows are those of :func:`predict_log_proba` (one second every ``window_hop``
+    samples, the last ending with the sentence); each is scored once and completes at its
+    last sample. Cut f of episode e hears the sentence's first
+    ``len - before_end[e, f] * 16000`` samples (the sentence ends when the episode does),
+    and ``s_k`` is the maximum of ``log p(keyword_k | window)`` over the windows complete
+    by then, so it never decreases as audio arrives. A sentence of at most one second is
+    one zero-padded window, complete when the sentence ends.
+
+    Args:
+      model: a trained ``SpeechModel`` for this scenario's intentions.
+      episodes: the test set; its ``speech`` holds one sentence per episode.
+      scenario: must have the intentions the model was trained for.
+      config: the speech section (uses ``window_hop_ms``).
+      before_end: [E, F] seconds before the end of each episode (>= 0; ``inf`` is before
+        the start).
+
+    Returns:
+      ``(scores [E, F, K], available [E, F] bool)``: ``available`` is False before the
+      first window completes and at every cut of an unusable sentence (empty, not mono,
+      non-finite), whose rows hold ``UNAVAILABLE``.
+
+    Raises:
+      ValueError: for a ``before_end`` that is not [E, F], negative or NaN (naming it), or
+        a model trained for other intentions.
+    """
+    _check_intentions(model, scenario)
+    audio = episodes.speech.audio
+    b = check_before_end(before_end, len(audio), name="speech: before_end")
+    hop = samples(config.window_hop_ms)
+    k = len(model.intentions)
+    scores, ends, lengths = [], [], []
+    for waveform in audio:
+        x = np.asarray(waveform)
+        if _usable(x):
+            windows = _windows(_check_waveform(x, SAMPLE_RATE), hop)
+            padded, _ = _bucketed(windows)
+            # The buckets of predict_log_proba: the same compilations, the same numbers.
+            scores.append(np.asarray(_window_scores(model.module, model.variables,
+                                                    jnp.asarray(padded)))[:len(windows)])
+            ends.append(_window_ends(x.size, hop))
+        else:
+            scores.append(np.zeros((0, k), np.float32))
+            ends.append(np.zeros(0, np.int64))
+        lengths.append(x.size if x.ndim == 1 else 0)
+    # Ragged windows padded to one [E, W] array; a padded window never completes.
+    width = max((len(w) for w in ends), default=0)
+    score = np.zeros((len(audio), width, k), np.float32)
+    end = np.full((len(audio), width), np.iinfo(np.int32).max, np.int32)
+    for i, (s, w) in enumerate(zip(scores, ends, strict=True)):
+        score[i, :len(w)], end[i, :len(w)] = s, w
+    observed = np.stack([observed_samples(n, row, SAMPLE_RATE)
+                         for n, row in zip(lengths, b, strict=True)]
+                        ) if len(audio) else np.zeros(b.shape, np.int32)
+    best, available = _completed_best(jnp.asarray(score), jnp.asarray(end),
+                                      jnp.asarray(observed, np.int32))
+    return jnp.where(available[..., None], best, UNAVAILABLE), available
+
+
+def predict_prefix(model: SpeechModel, episodes: Episodes, scenario: Scenario,
+                   config: config_dict.ConfigDict, before_end
+                   ) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Speech log-probabilities from the audio heard so far, for streaming.
+
+    :func:`prefix_keyword_scores` renormalised over intentions as
+    :func:`predict_log_proba` does, ``log(s_k / sum_j s_j)``; at ``before_end = 0`` every
+    window is complete and this is :func:`predict_episodes`.
+
+    Args:
+      model, episodes, scenario, config, before_end: as for :func:`prefix_keyword_scores`.
+
+    Returns:
+      ``(log_probs [E, F, K], available [E, F] bool)``; unavailable rows (no window
+      complete yet, or an unusable sentence) hold ``UNAVAILABLE``.
+    """
+    scores, available = prefix_keyword_scores(model, episodes, scenario, config, before_end)
+    return _renormalised(scores, available), available
+
+
+def _check_intentions(model: SpeechModel, scenario: Scenario) -> None:
+    if tuple(model.intentions) != scenario.intention_names:
+        raise ValueError(f"speech model was trained for intentions {list(model.intentions)}, "
+                         f"but the scenario has {list(scenario.intention_names)}")
+
+
+def _usable(x: np.ndarray) -> bool:
+    """Whether a sentence can be spotted at all; others are unavailable, never an error."""
+    return x.ndim == 1 and x.size > 0 and bool(np.all(np.isfinite(x)))
 
 
 def _check_waveform(waveform, sample_rate: int) -> np.ndarray:
@@ -114,19 +200,75 @@ def _windows(x: np.ndarray, hop: int) -> np.ndarray:
         start = (CLIP - len(x)) // 2
         out[0, start:start + len(x)] = x
         return out
-    starts = np.arange(0, len(x) - CLIP + 1, hop)
-    if starts[-1] != len(x) - CLIP:
-        starts = np.append(starts, len(x) - CLIP)
-    return np.lib.stride_tricks.sliding_window_view(x, CLIP)[starts]
+    return np.lib.stride_tricks.sliding_window_view(x, CLIP)[_window_starts(len(x), hop)]
+
+
+def _window_starts(n: int, hop: int) -> np.ndarray:
+    """[W] first samples of the windows of an ``n``-sample sentence, ``n > CLIP``."""
+    starts = np.arange(0, n - CLIP + 1, hop)
+    if starts[-1] != n - CLIP:
+        starts = np.append(starts, n - CLIP)
+    return starts
+
+
+def _window_ends(n: int, hop: int) -> np.ndarray:
+    """[W] samples heard when each of :func:`_windows`' windows is complete: its end, or,
+    for a sentence of at most one window (zero-padded), the sentence's end."""
+    return np.array([n]) if n <= CLIP else _window_starts(n, hop) + CLIP
+
+
+def _bucketed(windows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(padded [B, CLIP], valid [B])``: the window count padded to a power of two, so
+    that sentences of similar length share one compilation; padded windows are masked
+    out of every maximum."""
+    bucket = 1 << (len(windows) - 1).bit_length()
+    padded = np.zeros((bucket, CLIP), np.float32)
+    padded[:len(windows)] = windows
+    return padded, np.arange(bucket) < len(windows)
+
+
+def _keyword_log_probs(model: nn.Module, variables, windows):
+    """[W, K] ``log p(keyword_k | window)`` of [W, CLIP] windows."""
+    log_p = jax.nn.log_softmax(model.apply(variables, jax.vmap(mfcc)(windows), train=False))
+    return log_p[:, len(SPECIAL_LABELS):]
+
+
+_window_scores = jax.jit(_keyword_log_probs, static_argnames="model")
 
 
 @functools.partial(jax.jit, static_argnames="model")
 def _spot(model: nn.Module, variables, windows, valid):
     """Best window per keyword, renormalised over intentions: [K] log-probabilities."""
-    log_p = jax.nn.log_softmax(model.apply(variables, jax.vmap(mfcc)(windows), train=False))
-    keyword = jnp.where(valid[:, None], log_p[:, len(SPECIAL_LABELS):], -jnp.inf)
+    keyword = jnp.where(valid[:, None], _keyword_log_probs(model, variables, windows), -jnp.inf)
     best = jnp.max(keyword, axis=0)
     return best - jax.nn.logsumexp(best)
+
+
+@jax.jit
+def _completed_best(scores, ends, observed):
+    """Best score per keyword over the windows complete at each cut.
+
+    Args:
+      scores: [E, W, K] keyword log-probabilities of each window.
+      ends: [E, W] samples heard when each window is complete (padding: never).
+      observed: [E, F] samples heard at each cut.
+
+    Returns:
+      ``(best [E, F, K], available [E, F])``; ``best`` is ``-inf`` where no window is
+      complete.
+    """
+    complete = ends[:, None, :] <= observed[:, :, None]                 # [E, F, W]
+    best = jnp.max(jnp.where(complete[..., None], scores[:, None], -jnp.inf), axis=2,
+                   initial=-jnp.inf)
+    return best, jnp.any(complete, axis=-1)
+
+
+@jax.jit
+def _renormalised(scores, available):
+    """``s_k - logsumexp_j s_j`` where available, ``UNAVAILABLE`` elsewhere."""
+    safe = jnp.where(available[..., None], scores, 0.0)
+    log_p = safe - jax.nn.logsumexp(safe, axis=-1, keepdims=True)
+    return jnp.where(available[..., None], log_p, UNAVAILABLE)
 
 
 def evaluate(model: SpeechModel, episodes: Episodes, scenario: Scenario,

@@ -36,6 +36,12 @@ Design (every choice is also written to ``stress.json``):
    episodes and count how often the test risk exceeded ``alpha``.
 5. **Simulation** with the chosen backend; each handover's state is checked for NaN at
    every step (the count is reported).
+6. **Anticipation** (``anticipate``, ``jaxintent stress --anticipate``): the pools also
+   keep every modality's streaming prediction at ``anticipation_fractions`` of the reach
+   (:class:`StreamPool`), and an early gate lets the robot commit while the person is
+   still reaching; its thresholds are chosen on the calibration episodes, the time saved
+   and the wrong commits are scored on the test episodes against the wait-for-the-end
+   gate (:mod:`jaxintent.stress._anticipate` says how).
 """
 
 from jaxintent.stress._config import NOISE_FIELDS, check_config, default_config
@@ -49,14 +55,15 @@ from jaxintent.stress._draws import (
     fusion_params,
     sweep,
 )
-from jaxintent.stress._pool import ObservationPool, build_pool
+from jaxintent.stress._pool import ObservationPool, StreamPool, build_pool, concatenate
 from jaxintent.stress._run import StressResults, evaluate, run, summary
 from jaxintent.stress._simulate import PLANNER, GateRow, Handovers, gate_row, simulate_acted
 
 __all__ = [
     "NOISE_FIELDS", "PLANNER", "Calibration", "Draws", "GateRow", "Handovers",
-    "ObservationPool", "Setting", "StressResults", "build_pool", "check_config",
-    "checked_observations", "default_config", "draw_episodes", "evaluate",
+    "ObservationPool", "Setting", "StreamPool", "StressResults", "build_pool",
+    "check_config", "checked_observations", "concatenate", "default_config",
+    "draw_episodes", "evaluate",
     "fuse_observations", "fusion_params", "gate_row", "run", "simulate_acted", "summary",
     "sweep",
 ]

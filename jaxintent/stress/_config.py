@@ -59,6 +59,17 @@ def default_config() -> config_dict.ConfigDict:
     # Independent Opinion Pool (empty: the IOP).
     c.reliability = ""
     c.ask_time = 4.0            # s an ask costs: the robot asks, the person repeats
+    # Anticipatory execution (``--anticipate``): besides waiting for the reach's end, the
+    # robot may commit while the person is still reaching, as soon as the streaming fused
+    # posterior passes an early gate. The streams are cut at these fractions of the reach
+    # (the last must be 1.0: the end, where the wait-for-the-end gate decides); every
+    # tenth resolves the 1 s reach to 0.1 s, finer than the robot's reaction matters.
+    c.anticipate = False
+    c.anticipation_fractions = tuple(round(0.1 * i, 1) for i in range(11))
+    # Early-gate thresholds tried (quantiles of the calibration episodes' early
+    # confidences): the time-saved curve's points, and the candidates the calibrated
+    # early gates are chosen from.
+    c.anticipation_thresholds = 24
     c.chunk_size = 256          # episodes per MuJoCo C rollout call (memory bound)
     c.video_episodes = 3        # handovers rendered to handovers.gif (0: none)
     c.video_fps = 20            # frames per second of simulated time in the GIF
@@ -102,6 +113,14 @@ def check_config(config: config_dict.ConfigDict) -> None:
             raise ValueError(f"stress.alphas and stress.alpha must lie in (0, 1], got {alpha}")
     if not 0 < s.delta < 1:
         raise ValueError(f"stress.delta must lie in (0, 1), got {s.delta}")
+    fractions = tuple(float(f) for f in s.anticipation_fractions)
+    if (not fractions or fractions[-1] != 1.0 or any(not 0 <= f <= 1 for f in fractions)
+            or any(b <= a for a, b in zip(fractions, fractions[1:], strict=False))):
+        raise ValueError(f"stress.anticipation_fractions must rise within [0, 1] and end at "
+                         f"1.0 (the reach's end), got {list(s.anticipation_fractions)}")
+    if int(s.anticipation_thresholds) < 2:
+        raise ValueError(f"stress.anticipation_thresholds must be at least 2, got "
+                         f"{s.anticipation_thresholds}")
     gate_lib.check_config(config.gate)
     if s.reliability and not Path(s.reliability).is_file():
         raise ValueError(f"stress.reliability: {s.reliability}: no such file (a parameter "

@@ -13,6 +13,16 @@ from jaxintent.pipeline import Classifiers, predict
 from jaxintent.scenario import Scenario
 
 
+class StreamPool(NamedTuple):
+    """What the robot could know during each pool episode's reach, at F cuts."""
+
+    log_probs: np.ndarray       # [P, F, M, K] per-modality log-probabilities
+    mask: np.ndarray            # [P, F, M] bool
+    end_points: np.ndarray      # [P, F, 3] the gesture model's predicted wrist end point
+    #                             (NaN where it had none); the last cut: the observed one
+    reach_duration: np.ndarray  # [P] s
+
+
 class ObservationPool(NamedTuple):
     """Classified world episodes to draw observations from (P episodes, M modalities)."""
 
@@ -22,6 +32,9 @@ class ObservationPool(NamedTuple):
     level: np.ndarray       # [P] noise-level index
     end_points: np.ndarray  # [P, 3] observed wrist end point (last tracked sample, m)
     hands: np.ndarray       # [P, 3] palm position: where the object is handed over (m)
+    # The streaming predictions, with ``stress.anticipate`` only (else None): at F
+    # fractions of the reach (``stress.anticipation_fractions``, the last one 1.0).
+    stream: StreamPool | None = None
 
 
 # Per pool split: the voices of its sentences and its seed streams (episodes, degradation).
@@ -83,7 +96,35 @@ def build_pool(config: config_dict.ConfigDict, classifiers: Classifiers, scenari
         predictions = predict(classifiers, episodes, scenario, config)
         ends = np.stack([np.asarray(h, np.float64)[-1] for h in episodes.gesture.human])
         hands = np.stack([handover_point(scenario, world.gesture, e) for e in ends])
+        stream = (_stream(config, classifiers, episodes, scenario, predictions, ends)
+                  if s.anticipate else None)
         parts.append(ObservationPool(log_probs=predictions.log_probs, mask=predictions.mask,
                                      labels=labels, level=np.full(len(labels), i, np.int32),
-                                     end_points=ends, hands=hands))
-    return ObservationPool(*(np.concatenate(x) for x in zip(*parts, strict=True)))
+                                     end_points=ends, hands=hands, stream=stream))
+    return concatenate(parts)
+
+
+def concatenate(parts: list[ObservationPool]) -> ObservationPool:
+    """One pool of the episodes of ``parts`` (their streams too, where all have one)."""
+    fields = {f: np.concatenate([getattr(p, f) for p in parts])
+              for f in ObservationPool._fields if f != "stream"}
+    streams = [p.stream for p in parts]
+    stream = (None if any(x is None for x in streams) else
+              StreamPool(*(np.concatenate(x) for x in zip(*streams, strict=True))))
+    return ObservationPool(**fields, stream=stream)
+
+
+def _stream(config, classifiers: Classifiers, episodes, scenario: Scenario,
+            predictions, ends: np.ndarray) -> StreamPool:
+    """Every modality's prediction and the predicted end point at the anticipation cuts."""
+    from jaxintent.gesture import predict_prefixes
+    from jaxintent.pipeline import cuts_at_fractions, predict_stream
+
+    cuts = cuts_at_fractions(episodes, config.stress.anticipation_fractions)
+    stream = predict_stream(classifiers, episodes, scenario, config, cuts, final=predictions)
+    prefix = predict_prefixes(classifiers.params["gesture"], episodes.gesture.human, cuts,
+                              config.gesture, episodes.gesture.sample_rate)
+    end_points = np.where(np.asarray(prefix.available)[..., None],
+                          np.asarray(prefix.end_point, np.float64), np.nan)
+    end_points[:, -1] = ends  # the reach is over: what was observed
+    return StreamPool(stream.log_probs, stream.mask, end_points, stream.reach_duration)

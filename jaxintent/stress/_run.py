@@ -15,7 +15,6 @@ from ml_collections import config_dict
 
 from jaxintent import intervals, seeds
 from jaxintent.pipeline import registry, train
-from jaxintent.robot import episode as episode_lib
 from jaxintent.scenario import Scenario
 from jaxintent.stress._config import check_config
 from jaxintent.stress._draws import (
@@ -25,10 +24,10 @@ from jaxintent.stress._draws import (
     fusion_params,
     sweep,
 )
+from jaxintent.stress._media import render_video, write_anticipation_figure, write_figure
 from jaxintent.stress._pool import ObservationPool, build_pool
 from jaxintent.stress._simulate import (
     GateRow,
-    Handovers,
     bad_input,
     gate_row,
     robot_summary,
@@ -54,6 +53,7 @@ class StressResults(NamedTuple):
     timing_s: dict[str, float]
     replicates: tuple[dict[str, Any], ...] = ()  # further seeds: their risk and deployed rows
     risk_control: dict[str, Any] | None = None   # over replicates: how often risk > alpha
+    anticipation: dict[str, Any] | None = None   # stress.anticipate: early commits
 
     def at_coverage(self, coverage: float = 0.9) -> dict[str, GateRow | None]:
         """Per confidence measure, its calibrated setting for ``coverage``."""
@@ -74,7 +74,7 @@ class StressResults(NamedTuple):
                 "robot": self.robot, "bad_input": self.bad_input,
                 "simulation": self.simulation, "video": self.video,
                 "replicates": list(self.replicates), "risk_control": self.risk_control,
-                "timing_s": self.timing_s}
+                "anticipation": self.anticipation, "timing_s": self.timing_s}
 
 
 def _row_json(row: GateRow) -> dict[str, Any]:
@@ -176,23 +176,33 @@ def _evaluate(config, calibration_pool, test_pool, moip, scenario, out: Path,
     calibration = Calibration(cal_lp, cal_mask, drawn["calibration"].labels)
     draws = drawn["test"]
     log_probs, mask, nan_outputs = checked_observations(draws)
+    params = fusion_params(config, scenario)
     with timings.timed("gate_sweep"):
-        settings, intentions = sweep(log_probs, mask, config, calibration,
-                                     fusion_params(config, scenario))
+        settings, intentions = sweep(log_probs, mask, config, calibration, params)
     handovers = simulate_acted(config, settings, intentions, draws, mask, moip, scenario,
                                timings, progress=progress)
+    anticipation = None
+    if s.anticipate:
+        from jaxintent.stress._anticipate import anticipate
+
+        anticipation = anticipate(config, {"calibration": calibration_pool, "test": test_pool},
+                                  drawn, calibration, settings, intentions, handovers, params,
+                                  timings, progress=progress)
     rows = tuple(gate_row(st, handovers, s.ask_time, draws.labels, intentions)
                  for st in settings)
     with timings.timed("video"):
-        video = (_video(config, handovers, out / "handovers.gif") if files
+        video = (render_video(config, handovers, out / "handovers.gif") if files
                  else {"written": False, "reason": "only the first replicate is rendered"})
     results = StressResults(
         episodes=int(s.episodes), backend=s.backend,
         design=_design(config, test_pool, len(handovers.outcome.code)), settings=rows,
         robot=robot_summary(handovers), bad_input=bad_input(draws, handovers, nan_outputs),
-        simulation=simulation_summary(config, handovers), video=video, timing_s={})
+        simulation=simulation_summary(config, handovers), video=video, timing_s={},
+        anticipation=anticipation)
     if files:
-        _write_figure(results, out / "risk_coverage.png")
+        write_figure(results, out / "risk_coverage.png")
+        if anticipation is not None:
+            write_anticipation_figure(anticipation, out / "anticipation.png")
     timings.seconds["evaluate"] = timings.total()
     return results._replace(timing_s=timings.rounded())
 
@@ -251,28 +261,6 @@ def _write(results: StressResults, config, out: Path) -> None:
     (out / "gate.json").write_text(json.dumps(gate, indent=1) + "\n")
 
 
-def _write_figure(results: StressResults, path: Path) -> Path:
-    """Wrong handovers per handover against coverage, one curve per confidence measure."""
-    from jaxintent import plots
-
-    rows = results.settings
-    curves = {}
-    for measure in dict.fromkeys(r.measure for r in rows if r.kind == "coverage"):
-        points = sorted((r.coverage, r.wrong_handover_risk) for r in rows
-                        if r.kind == "coverage" and r.measure == measure)
-        curves[measure] = tuple(np.asarray(v) for v in zip(*points, strict=True))
-    points = []
-    for row in rows:
-        if row.kind == "ungated":
-            points.append(("no gate", row.coverage, row.wrong_handover_risk, "x"))
-        elif row.kind == "deployed" and row.threshold is not None:
-            # Seven digits, as the console summary: a max-probability gate of 0.999999
-            # printed to three would read ">= 1", a gate that never acts.
-            points.append((f"deployed: {row.measure} >= {row.threshold:.7g}", row.coverage,
-                           row.wrong_handover_risk, "*"))
-    return plots.save(plots.gate_risk_coverage(curves, points), path)
-
-
 def summary(results: StressResults, out: Path | str = "") -> str:
     """A few lines for the terminal: no gate, the deployed gate, the risk-controlled ones."""
     ungated, deployed = results.settings[0], results.deployed
@@ -299,6 +287,17 @@ def summary(results: StressResults, out: Path | str = "") -> str:
             lines.append(f"  {key}: test risk above alpha in "
                          f"{r['replicates_exceeding_alpha']['wrong_decision']} of "
                          f"{r['replicates']} replicates (delta {r['delta']:g})")
+    if results.anticipation is not None:
+        wait = results.anticipation["wait_for_the_end"]
+        for kind, row in results.anticipation["gates"].items():
+            saved = row["time_saved_s"]
+            tau0 = "never" if row["tau0"] is None else f"{row['tau0']:.4g}"
+            lines.append(
+                f"  anticipatory ({kind}, tau0 {tau0}): early commits "
+                f"{row['early_commit_rate']:.3f}, time saved {saved['estimate']:.2f} s "
+                f"[{saved['low']:.2f}, {saved['high']:.2f}], wrong handovers "
+                f"{row['wrong_handover_rate']:.3f} (waiting: {wait['wrong_handover_rate']:.3f})"
+                f", success {row['success_rate']:.3f} ({wait['success_rate']:.3f})")
     bad = results.bad_input
     lines.append(f"  NaN states {bad['nan_states']}, invalid {bad['invalid_handovers']}, "
                  f"unreachable {bad['unreachable_handovers']}, NaN classifier outputs masked "
@@ -347,32 +346,21 @@ def _design(config, pool: ObservationPool, handovers: int) -> dict[str, Any]:
         "training": "classifiers trained once on the config's world (configs/stress.py: "
                     "the main job's training sets)",
         "replicates": int(s.seeds),
+        "anticipation": {
+            "fractions": list(s.anticipation_fractions),
+            "streams": "each pool episode's modality predictions from what had been observed "
+                       "at each fraction of the reach (every stream ends with the reach); a "
+                       "draw's dropped or corrupted modality is lost at every cut",
+            "schedules": "fixed (tau0 at every cut) and deadline (falling linearly from tau0 "
+                         "at the reach's onset to the deployed gate's threshold at its end)",
+            "choice": "tau0 on the calibration episodes: the candidate (quantiles of their "
+                      "early confidences) saving the most time without more wrong decisions "
+                      "than the deployed gate there; never commits early if none does",
+            "handover": "fetch at the commit; the handover conditioned on the latest "
+                        "end-point estimate when its motion begins; success measured at the "
+                        "person's true hand",
+        } if s.anticipate else None,
     }
-
-
-def _video(config, handovers: Handovers, path: Path) -> dict[str, Any]:
-    """Renders a few handovers (one per outcome kind first) to a GIF, if rendering works."""
-    scene, controller, plans = handovers.scene, handovers.controller, handovers.plans
-    outcome = handovers.outcome
-    count = int(config.stress.video_episodes)
-    if count <= 0:
-        return {"written": False, "reason": "stress.video_episodes is 0"}
-    moved = np.flatnonzero(outcome.motion_time > 0)
-    firsts = [moved[outcome.code[moved] == c][:1] for c in range(len(episode_lib.OUTCOMES))]
-    chosen = list(dict.fromkeys(np.concatenate(firsts + [moved]).tolist()))[:count]
-    if not chosen:
-        return {"written": False, "reason": "no handover moved the arm"}
-    try:
-        from jaxintent.robot.render import render_handovers
-
-        selected = jax.tree.map(lambda x: np.asarray(x)[chosen], plans)
-        labels = [f"{scene.intentions[int(selected.intention[i])]}: "
-                  f"{episode_lib.OUTCOMES[int(outcome.code[c])]}" for i, c in enumerate(chosen)]
-        render_handovers(scene, controller, selected, path, fps=int(config.stress.video_fps),
-                         step_block=int(config.robot.step_block), titles=labels)
-    except Exception as e:  # noqa: BLE001 -- no display or GL: record why, do not fail the run
-        return {"written": False, "reason": f"{type(e).__name__}: {e}"}
-    return {"written": True, "path": path.name, "handovers": labels}
 
 
 def _json(x):

@@ -179,7 +179,7 @@ def test_modality_load_rejects_other_files(tmp_path):
         gesture.MODALITY.load(text)
     other = tmp_path / "other.npz"
     np.savez(other, format=np.asarray("jaxintent.gaze.SVMParams/1"), mean=np.zeros(3))
-    with pytest.raises(ValueError, match=r"other\.npz: not a 'jaxintent.gesture.MoIPParams/1'"):
+    with pytest.raises(ValueError, match=r"other\.npz: not a 'jaxintent.gesture.MoIPParams/2'"):
         gesture.MODALITY.load(other)
     with pytest.raises(ValueError, match="missing.npz"):
         gesture.MODALITY.load(tmp_path / "missing.npz")

@@ -56,7 +56,7 @@ def _pool(world, rng):
         hands = np.stack([reaching.handover_point(world.scenario, config, e) for e in ends])
         parts.append(ObservationPool(log_probs, mask, labels, np.full(len(labels), level),
                                      ends, hands))
-    return ObservationPool(*(np.concatenate(x) for x in zip(*parts, strict=True)))
+    return stress.concatenate(parts)
 
 
 def _config(world, **stress_fields):

@@ -1,0 +1,153 @@
+"""The streaming state: one current belief per modality, replaced as events arrive."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from jaxintent.fusion import fuse
+from jaxintent.modality import UNAVAILABLE
+from jaxintent.reliability import DirichletParams, WeightedPoolParams, fuse_learned
+
+TIME_DTYPE = jnp.float32
+
+
+class Event(NamedTuple):
+    """One modality's new prediction, as it arrives.
+
+    Batches (a stream of T events, E episodes of them) are the same NamedTuple with
+    leading axes on every field.
+    """
+
+    time: jax.Array       # [] float32, seconds on the stream's clock
+    modality: jax.Array   # [] int32, index into the M modalities (registry order)
+    log_probs: jax.Array  # [K] the modality's distribution from its observation prefix
+    available: jax.Array  # [] bool, False: the modality has nothing usable yet
+
+    @classmethod
+    def of(cls, time, modality, log_probs, available=True) -> Event:
+        """An event with the canonical dtypes (float32 time, int32 modality, bool).
+
+        Python scalars are weakly typed in JAX; fixing the dtypes here keeps an event
+        built from ``0.5`` and one built from ``np.float32(0.5)`` on one compilation.
+        """
+        return cls(jnp.asarray(time, TIME_DTYPE), jnp.asarray(modality, jnp.int32),
+                   jnp.asarray(log_probs), jnp.asarray(available, bool))
+
+
+class State(NamedTuple):
+    """What a stream has seen: each modality's latest usable belief."""
+
+    log_probs: jax.Array  # [M, K] each modality's current belief; UNAVAILABLE rows unseen
+    available: jax.Array  # [M] bool, the modality has produced a usable prediction
+    time: jax.Array       # [] float32, time of the last event (−inf before the first)
+    updates: jax.Array    # [] int32, events that replaced a row (available events)
+
+
+def init(num_modalities: int, num_intentions: int, dtype=jnp.float32) -> State:
+    """The state before any event: nothing available, rows ``UNAVAILABLE`` (0.0).
+
+    Args:
+      num_modalities: M, the modalities in registry order.
+      num_intentions: K.
+      dtype: of the belief rows.
+
+    Returns:
+      A ``State`` whose posterior is the prior (uniform by default).
+    """
+    if num_modalities < 1 or num_intentions < 1:
+        raise ValueError(f"online.init: need num_modalities ≥ 1 and num_intentions ≥ 1, got "
+                         f"{num_modalities} and {num_intentions}")
+    return State(jnp.full((num_modalities, num_intentions), UNAVAILABLE, dtype),
+                 jnp.zeros(num_modalities, bool), jnp.asarray(-jnp.inf, TIME_DTYPE),
+                 jnp.zeros((), jnp.int32))
+
+
+def _update(state: State, event: Event) -> State:
+    # A one-hot row mask rather than `.at[m].set`: under `vmap` over states the scatter
+    # becomes a batched scatter, while `where` is one elementwise pass that XLA fuses with
+    # the posterior, and an out-of-range index simply matches no row.
+    hit = (jnp.arange(state.available.shape[-1]) == event.modality) & event.available
+    log_probs = jnp.where(hit[:, None], event.log_probs.astype(state.log_probs.dtype)[None, :],
+                          state.log_probs)
+    return State(log_probs, state.available | hit, event.time.astype(state.time.dtype),
+                 state.updates + event.available.astype(state.updates.dtype))
+
+
+@jax.jit
+def update(state: State, event: Event) -> State:
+    """The state after ``event``.
+
+    A modality's incremental prediction is computed from its whole observation prefix,
+    so it *supersedes* that modality's previous one: it is the same evidence and more,
+    not a new independent observation. Multiplying it into the old row would count the
+    early evidence twice; the row is replaced.
+
+    The availability rule: an event with ``available`` True replaces row
+    ``event.modality`` and marks it available; one with ``available`` False changes
+    nothing but the time. So a modality that has not yet produced a usable prediction
+    stays unavailable (it is left out of the fusion, never stood in for by a uniform
+    row), and one that has keeps its latest usable belief (a sensor dropping out for a
+    moment does not erase what it has already said).
+
+    Not checked inside ``jit``: events must come in time order (the state's time is the
+    last event's), and an index outside ``[0, M)`` matches no row, so such an event
+    changes only the time. ``validate_events`` checks both on the host. Write it for one
+    state and ``jax.vmap`` it over a batch of states and events.
+
+    Args:
+      state: the current ``State`` ([M, K] rows).
+      event: one ``Event`` ([K] log-probabilities over the same intentions).
+
+    Returns:
+      The new ``State``.
+
+    >>> import jax.numpy as jnp
+    >>> s = update(init(2, 2), Event.of(0.1, 1, jnp.log(jnp.array([0.8, 0.2]))))
+    >>> s.available.tolist(), jnp.exp(posterior(s)).round(3)
+    ([False, True], Array([0.8, 0.2], dtype=float32))
+    """
+    return _update(state, event)
+
+
+def _posterior(state: State, weights=None, log_prior=None, params=None) -> jax.Array:
+    if params is None:
+        return fuse(state.log_probs, state.available, weights, log_prior)
+    if weights is not None or log_prior is not None:
+        raise ValueError("online.posterior: give either weights/log_prior (the opinion pool) "
+                         "or params (a learned model, which holds its own), not both")
+    if not isinstance(params, WeightedPoolParams | DirichletParams):
+        raise TypeError(f"online.posterior: params must be reliability.WeightedPoolParams or "
+                        f"reliability.DirichletParams, got {type(params).__name__}")
+    return fuse_learned(params, state.log_probs, state.available)
+
+
+@jax.jit
+def posterior(state: State, weights: jax.Array | None = None,
+              log_prior: jax.Array | None = None, *,
+              params: WeightedPoolParams | DirichletParams | None = None) -> jax.Array:
+    """The fused intention distribution of the state's available beliefs.
+
+    ``jaxintent.fuse(state.log_probs, state.available, weights, log_prior)``: the
+    (weighted) Independent Opinion Pool over the modalities that have spoken. With
+    nothing available yet the pool is an empty product, and the answer is the prior
+    (uniform without ``log_prior``): no evidence, no preference — the IOP's own answer,
+    not a special case.
+
+    With ``params`` (``reliability.WeightedPoolParams`` or ``DirichletParams``, e.g. from
+    ``reliability.load_params``) the learned model fuses instead:
+    ``reliability.fuse_learned(params, state.log_probs, state.available)``. A parameter
+    pytree is an ordinary argument, so new values do not recompile.
+
+    Args:
+      state: a ``State``; leading batch axes ([..., M, K] rows) are fused row by row.
+      weights: optional [M] reliability weights of the opinion pool.
+      log_prior: optional [K] log prior; ``None`` = uniform.
+      params: optional learned fusion parameters (then no weights or log_prior).
+
+    Returns:
+      [..., K] fused log-probabilities.
+    """
+    return _posterior(state, weights, log_prior, params)

@@ -1,0 +1,316 @@
+"""Anticipatory execution: the robot commits while the person is still reaching.
+
+Each test episode's first observation is also seen as it arrives: its pool episode's
+streaming predictions (:class:`~jaxintent.stress._pool.StreamPool`, cut at
+``stress.anticipation_fractions`` of the reach), with this draw's dropout and corrupted
+outputs applied at every cut, are fused as they come (:func:`jaxintent.online.replay_batch`).
+An **early gate** commits at the first cut before the reach's end whose fused confidence
+passes its threshold schedule τ(f):
+
+* ``fixed``: τ(f) = τ₀ at every cut;
+* ``deadline``: τ falls linearly from τ₀ at the reach's onset to the wait-for-the-end
+  gate's threshold at its end, a deadline-aware rule in the spirit of Frazier & Yu
+  (NIPS 2007): the later it gets, the less evidence the robot waits for.
+
+Without an early commit the robot does exactly what the wait-for-the-end gate (the
+deployed one) does, asks included. τ₀ is chosen on the **calibration** episodes alone: the
+candidate that saves the most reach time there while its wrong-decision rate stays at or
+below the wait-for-the-end gate's on the same calibration episodes (if none does, the early
+gate never commits). The test episodes only score the choice.
+
+A committed robot fetches at once; its handover motion begins after the fetch, and the
+primitive is conditioned on the latest wrist end-point estimate at that moment (the
+gesture model's prediction from the partial reach, or the observed end point if the reach
+is over by then): the plan is open loop from that instant. The person's true hand is
+where success is measured, so a wrong end-point estimate costs a miss. The episode
+ends (its completion time, counted from the reach's onset) when the motion ends, but not
+before the reach does: ``max(t_commit + motion, reach duration)``; waiting for the end,
+``reach duration + asks * ask_time + motion``, and an abstention costs ``reach duration +
+max_asks * ask_time``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from ml_collections import config_dict
+from tqdm.auto import tqdm
+
+from jaxintent import intervals, metrics
+from jaxintent.robot import episode as episode_lib
+from jaxintent.robot.backends import make_backend
+from jaxintent.stress._draws import Calibration, Draws, Setting, fuse_observations
+from jaxintent.stress._early_gate import (
+    SCHEDULES,
+    StreamDraws,
+    _Baseline,
+    _baseline,
+    calibrate,
+    first_commit,
+    fused_stream,
+    schedule,
+    stream_draws,
+)
+from jaxintent.stress._pool import ObservationPool
+from jaxintent.stress._simulate import Handovers
+from jaxintent.timing import Timings
+
+
+def _plan(controller, stream: StreamDraws, episodes, cuts, intentions, *, ik_iterations):
+    """Plans of early commits: conditioned on the latest end-point estimate at the moment
+    the handover motion begins (after the fetch)."""
+    times = stream.times[episodes]
+    first = episode_lib.plan_handovers(      # the fetch's duration depends on the intention
+        controller, intentions, np.zeros((len(episodes), 3)), stream.hands[episodes],
+        np.zeros(len(episodes), bool), ik_iterations=ik_iterations)
+    begins = times[np.arange(len(episodes)), cuts] + np.asarray(first.moip_start)
+    latest = np.sum(times <= begins[:, None] + 1e-9, axis=1) - 1          # [H] cut index
+    ends = stream.end_points[episodes, latest]
+    observed = np.all(np.isfinite(ends), axis=-1)
+    return episode_lib.plan_handovers(
+        controller, intentions, np.where(observed[:, None], ends, 0.0),
+        stream.hands[episodes], observed, ik_iterations=ik_iterations), latest
+
+
+class _Test(NamedTuple):
+    """The test episodes as the early gates see them."""
+
+    labels: np.ndarray       # [N]
+    stream: StreamDraws
+    early: np.ndarray        # [N, F] the streaming posterior's top intention
+    confidence: np.ndarray   # [N, F]
+    base: _Baseline          # the wait-for-the-end gate
+    base_code: np.ndarray    # [N] its outcome code (ABSTAINED where it abstained)
+    base_time: np.ndarray    # [N] s, its completion time from the reach's onset
+
+
+def anticipate(config: config_dict.ConfigDict, pools: dict[str, ObservationPool],
+               drawn: dict[str, Draws], calibration: Calibration, settings: list[Setting],
+               intentions: np.ndarray, handovers: Handovers, params, timings: Timings, *,
+               progress: bool) -> dict[str, Any]:
+    """The anticipatory mode's figures (``stress.json``'s ``anticipation``).
+
+    Args:
+      config: the full stress config; pools, drawn: the calibration and test pools and
+        draws; calibration: the checked calibration observations; settings, intentions,
+        handovers: the wait-for-the-end gate sweep and its simulated handovers.
+      params: learned fusion parameters or ``None`` (the IOP).
+      timings: ``anticipation_plan`` and ``anticipation_simulate`` are recorded here.
+    """
+    s = config.stress
+    fractions = np.asarray(s.anticipation_fractions, np.float64)
+    deployed = next(st for st in settings if st.kind == "deployed")
+    tau_end = float(deployed.threshold)
+    candidates, chosen = _choose(config, pools["calibration"], drawn["calibration"],
+                                 calibration, deployed, params)
+    test = _test(config, pools["test"], drawn["test"], deployed, intentions, handovers,
+                 params)
+    commits = {kind: first_commit(test.confidence, schedule(kind, chosen[kind]["tau0"],
+                                                            tau_end, fractions))
+               for kind in SCHEDULES}
+    curve_commits = {kind: [first_commit(test.confidence, schedule(kind, t, tau_end,
+                                                                   fractions))
+                            for t in _usable(kind, candidates, tau_end)]
+                     for kind in SCHEDULES}
+    # Every (episode, cut) that a gate of the curve or a calibrated one commits at is
+    # planned once; only the calibrated gates' handovers are simulated.
+    n = len(test.labels)
+    every = np.concatenate([np.stack([np.arange(n), c], 1) for c in
+                            [*commits.values(), *sum(curve_commits.values(), [])]])
+    pairs = np.unique(every[every[:, 1] >= 0], axis=0)                      # [H, 2]
+    with timings.timed("anticipation_plan"):
+        plans, latest = _plan(handovers.controller, test.stream, pairs[:, 0], pairs[:, 1],
+                              test.early[pairs[:, 0], pairs[:, 1]],
+                              ik_iterations=int(config.robot.ik_iterations))
+        jax.block_until_ready(plans)
+    motion = np.asarray(plans.measure_time) - float(handovers.controller.limits.settle_time)
+    pair_index = np.full((n, len(fractions)), -1)
+    pair_index[pairs[:, 0], pairs[:, 1]] = np.arange(len(pairs))
+    chosen_pairs = np.unique(np.concatenate([pair_index[np.arange(n), c][c >= 0]
+                                             for c in commits.values()]))
+    outcome = _simulate(config, handovers, plans, chosen_pairs,
+                        test.labels[pairs[chosen_pairs, 0]], timings, progress=progress)
+    simulated = np.full(len(pairs), -1)
+    simulated[chosen_pairs] = np.arange(len(chosen_pairs))
+    rows = {kind: _gate_row(kind, commit, chosen[kind], tau_end, test, pair_index, motion,
+                            outcome, simulated, latest, config)
+            for kind, commit in commits.items()}
+    curve = {kind: [_curve_point(t, c, test, pair_index, motion, config)
+                    for t, c in zip(_usable(kind, candidates, tau_end), curve_commits[kind],
+                                    strict=True)]
+             for kind in SCHEDULES}
+    return {"fractions": fractions.tolist(), "wait_for_the_end": _wait_row(test, deployed),
+            "gates": rows, "curve": curve,
+            "curve_note": "every early-gate threshold candidate applied to the test "
+                          "episodes (descriptive: nothing is chosen from it); time from the "
+                          "planned motions, wrong decisions before simulation",
+            "planned_handovers": int(len(pairs)),
+            "simulated_handovers": int(len(chosen_pairs)),
+            "stream_accuracy_per_cut": [float(np.mean(test.early[:, f] == test.labels))
+                                        for f in range(len(fractions))]}
+
+
+def _usable(kind: str, candidates, tau_end: float) -> list[float]:
+    """The candidates a schedule can use (a deadline gate only falls, never rises)."""
+    return [float(t) for t in candidates if kind == "fixed" or t >= tau_end]
+
+
+def _choose(config, pool, draws, calibration: Calibration, deployed: Setting, params):
+    """The threshold candidates and each schedule's τ₀, from the calibration episodes."""
+    s, g = config.stress, config.gate
+    fractions = np.asarray(s.anticipation_fractions, np.float64)
+    stream = stream_draws(pool, draws, fractions)
+    fused = fused_stream(stream, params)
+    confidence = np.asarray(metrics.confidence(jnp.asarray(fused), deployed.measure))
+    base = _baseline(fuse_observations(calibration.log_probs, calibration.mask, config,
+                                       params), float(deployed.threshold), deployed.measure)
+    levels = np.linspace(0.5, 1.0, int(s.anticipation_thresholds))
+    candidates = np.unique(np.quantile(confidence[:, :-1].ravel(), levels))
+    chosen = {kind: calibrate(kind, confidence, fused, base, calibration.labels, stream,
+                              float(deployed.threshold), candidates, fractions,
+                              float(s.ask_time), int(g.max_asks))
+              for kind in SCHEDULES}
+    return candidates, chosen
+
+
+def _test(config, pool, draws, deployed: Setting, intentions, handovers: Handovers,
+          params) -> _Test:
+    """The test episodes' streams and what the wait-for-the-end gate did with them."""
+    fractions = np.asarray(config.stress.anticipation_fractions, np.float64)
+    stream = stream_draws(pool, draws, fractions)
+    fused = fused_stream(stream, params)
+    n = len(draws.labels)
+    base = _Baseline(deployed.act, deployed.asks,
+                     np.where(deployed.act, intentions[np.arange(n), deployed.asks], -1))
+    pair = handovers.pair_id[np.arange(n), deployed.asks]
+    code = np.full(n, episode_lib.ABSTAINED)
+    code[deployed.act] = handovers.outcome.code[pair[deployed.act]]
+    motion = np.where(deployed.act, handovers.outcome.motion_time[pair], 0.0)
+    asks = np.where(deployed.act, deployed.asks, int(config.gate.max_asks))
+    return _Test(draws.labels, stream, np.argmax(fused, axis=-1),
+                 np.asarray(metrics.confidence(jnp.asarray(fused), deployed.measure)), base,
+                 code, stream.duration + asks * float(config.stress.ask_time) + motion)
+
+
+def _simulate(config, handovers: Handovers, plans, chosen, labels, timings: Timings, *,
+              progress: bool):
+    """Simulates the chosen plans with the stress test's backend; their outcomes."""
+    if not len(chosen):
+        return None
+    s, scene, controller = config.stress, handovers.scene, handovers.controller
+    selected = jax.tree.map(lambda x: np.asarray(x)[chosen], plans)
+    steps = episode_lib.num_steps(selected, float(scene.model.opt.timestep),
+                                  int(config.robot.step_block))
+    options = {"chunk_size": int(s.chunk_size)} if s.backend == "mujoco" else {}
+    backend = make_backend(s.backend, scene, **options)
+    try:
+        with timings.timed("anticipation_simulate"), tqdm(
+                total=len(chosen), desc=f"early commits ({s.backend})", unit="handover",
+                disable=not progress) as bar:
+            sim = backend.simulate(controller, selected, steps, progress=bar)
+    finally:
+        backend.close()
+    return jax.tree.map(np.asarray, episode_lib.outcomes(controller, selected, sim.monitor,
+                                                         labels))
+
+
+def _completion(commit, test: _Test, pair_index, motion):
+    """``(completion time [N], committed [N], pair [N])`` of an early gate's commits."""
+    n = len(commit)
+    committed = commit >= 0
+    at = pair_index[np.arange(n), np.maximum(commit, 0)]
+    t_commit = test.stream.times[np.arange(n), np.maximum(commit, 0)]
+    early_time = np.maximum(t_commit + motion[np.maximum(at, 0)], test.stream.duration)
+    return np.where(committed, early_time, test.base_time), committed, at
+
+
+def _wrong(commit, test: _Test) -> tuple[np.ndarray, np.ndarray]:
+    """``(wrong decision [N], wrong early commit [N])``."""
+    committed = commit >= 0
+    intention = test.early[np.arange(len(commit)), np.maximum(commit, 0)]
+    early_wrong = committed & (intention != test.labels)
+    late_wrong = ~committed & test.base.act & (test.base.intention != test.labels)
+    return early_wrong | late_wrong, early_wrong
+
+
+def _gate_row(kind, commit, chosen, tau_end, test: _Test, pair_index, motion, outcome,
+              simulated, latest, config) -> dict[str, Any]:
+    """One calibrated early gate's figures on the test episodes."""
+    fractions = np.asarray(config.stress.anticipation_fractions, np.float64)
+    times, committed, at = _completion(commit, test, pair_index, motion)
+    codes = test.base_code.copy()
+    if committed.any():
+        codes[committed] = outcome.code[simulated[at[committed]]]
+    wrong, early_wrong = _wrong(commit, test)
+    stream = test.stream
+    before_end = stream.duration[committed] - stream.times[committed, commit[committed]]
+    early_start = int(np.sum(latest[at[committed]] < len(fractions) - 1))
+    return {
+        "schedule": kind, "measure": config.gate.measure, "tau0": _finite(chosen["tau0"]),
+        "tau_end": tau_end, "calibration": chosen,
+        "early_commit_rate": float(committed.mean()),
+        "commit_fraction_of_reach": _quantiles(fractions[commit[committed]]),
+        "commit_before_end_s": _quantiles(before_end),
+        "wrong_early_commit_rate": float(early_wrong.mean()),
+        "wrong_decision_rate": float(wrong.mean()),
+        "wrong_handover_rate": float(np.mean(codes == episode_lib.WRONG_OBJECT)),
+        "success_rate": float(np.mean(codes == episode_lib.SUCCESS)),
+        "missed_rate": float(np.mean(codes == episode_lib.MISSED)),
+        "asks_per_episode": float(np.mean(np.where(committed, 0, test.base.asks))),
+        "mean_completion_time_s": float(times.mean()),
+        "time_saved_s": intervals.bootstrap(test.base_time - times, seed=0).to_json(),
+        "time_saved_s_quantiles": _quantiles(test.base_time - times),
+        "handovers_begun_before_the_reach_ended": early_start,
+        "outcomes": {name: int(np.sum(codes == i))
+                     for i, name in enumerate(episode_lib.OUTCOMES)},
+        "early_handover_motion": (_motion_quality(outcome, simulated[at[committed]])
+                                  if committed.any() else None)}
+
+
+def _curve_point(tau0, commit, test: _Test, pair_index, motion, config) -> dict[str, float]:
+    times, committed, _ = _completion(commit, test, pair_index, motion)
+    wrong, early_wrong = _wrong(commit, test)
+    return {"tau0": float(tau0), "early_commit_rate": float(committed.mean()),
+            "wrong_decision_rate": float(wrong.mean()),
+            "wrong_early_commit_rate": float(early_wrong.mean()),
+            "mean_time_saved_s": float(np.mean(test.base_time - times))}
+
+
+def _wait_row(test: _Test, deployed: Setting) -> dict[str, Any]:
+    base = test.base
+    return {"schedule": "wait_for_the_end", "measure": deployed.measure,
+            "threshold": float(deployed.threshold),
+            "wrong_decision_rate": float(np.mean(base.act & (base.intention != test.labels))),
+            "wrong_handover_rate": float(np.mean(test.base_code == episode_lib.WRONG_OBJECT)),
+            "success_rate": float(np.mean(test.base_code == episode_lib.SUCCESS)),
+            "asks_per_episode": float(np.mean(base.asks)),
+            "mean_completion_time_s": float(test.base_time.mean()),
+            "mean_reach_duration_s": float(test.stream.duration.mean())}
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None  # None: the early gate never commits
+
+
+def _quantiles(x) -> dict[str, float] | None:
+    x = np.asarray(x, np.float64)
+    if x.size == 0:
+        return None
+    q = np.quantile(x, [0.05, 0.25, 0.5, 0.75, 0.95])
+    return {"mean": float(x.mean()), "p05": float(q[0]), "p25": float(q[1]),
+            "median": float(q[2]), "p75": float(q[3]), "p95": float(q[4])}
+
+
+def _motion_quality(outcome, rows: np.ndarray) -> dict[str, Any]:
+    moved = outcome.motion_time[rows] > 0
+    jerk = outcome.peak_jerk[rows][moved]
+    return {"handovers": int(len(rows)),
+            "joint_limit_violation_episodes": int(np.sum(outcome.limit_violations[rows] > 0)),
+            "velocity_limit_violation_episodes": int(np.sum(outcome.speed_violations[rows] > 0)),
+            "peak_joint_jerk_rad_s3": {"median": float(np.median(jerk)),
+                                       "max": float(np.max(jerk))} if jerk.size else None,
+            "hand_distance_m_median": float(np.nanmedian(outcome.distance[rows])),
+            "nan_states": int(np.sum(~outcome.finite[rows]))}

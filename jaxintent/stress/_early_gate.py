@@ -1,0 +1,132 @@
+"""Early gates on streaming posteriors: schedules, first commits and their calibration.
+
+The decision-level half of :mod:`jaxintent.stress._anticipate` (which plans and simulates
+the commits): the streams of drawn episodes, their fused posterior at each cut, the
+threshold schedules, and the choice of τ₀ on calibration episodes.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxintent import online
+from jaxintent.pipeline import registry
+from jaxintent.stress._draws import Draws
+from jaxintent.stress._pool import ObservationPool
+from jaxintent.stress._simulate import PLANNER
+
+SCHEDULES = ("fixed", "deadline")
+
+
+class StreamDraws(NamedTuple):
+    """The first observation of N drawn episodes, at F cuts of the reach."""
+
+    log_probs: np.ndarray    # [N, F, M, K] (0 where unavailable)
+    mask: np.ndarray         # [N, F, M]
+    end_points: np.ndarray   # [N, F, 3] predicted wrist end point (NaN: none)
+    hands: np.ndarray        # [N, 3] where the person's hand will be
+    times: np.ndarray        # [N, F] s since the reach's onset
+    duration: np.ndarray     # [N] s, the reach's duration
+
+
+def stream_draws(pool: ObservationPool, draws: Draws, fractions) -> StreamDraws:
+    """The streams of each drawn episode's first observation.
+
+    A modality that this draw dropped, or whose output it corrupted, is unavailable at
+    every cut (the whole observation is lost, not only its end); an episode moved out of
+    reach has its end-point estimates moved with it.
+    """
+    if pool.stream is None:
+        raise ValueError("the pool has no streams: build it with stress.anticipate = True")
+    index = draws.pool_index[:, 0]
+    st = pool.stream
+    keep = draws.mask[:, 0] & np.all(np.isfinite(draws.log_probs[:, 0]), axis=-1)  # [N, M]
+    mask = st.mask[index] & keep[:, None, :]
+    log_probs = np.where(mask[..., None], st.log_probs[index], 0.0).astype(np.float32)
+    planner = registry.names().index(PLANNER)
+    shift = draws.end_points[:, 0] - pool.end_points[index]
+    ends = np.where(keep[:, None, planner, None], st.end_points[index] + shift[:, None], np.nan)
+    duration = st.reach_duration[index]
+    times = np.asarray(fractions, np.float64)[None, :] * duration[:, None]
+    return StreamDraws(log_probs, mask, ends, draws.hands[:, 0], times, duration)
+
+
+def fused_stream(stream: StreamDraws, params=None) -> np.ndarray:
+    """[N, F, K] the fused posterior at each cut, replayed event by event."""
+    n, f, m, _ = stream.log_probs.shape
+    events = online.events_from_grid(stream.times, stream.log_probs, stream.mask)
+    replay = online.replay_batch(events, m, params=params)
+    # After each cut's M events (sorted by time, modality order within a time).
+    return np.asarray(replay.log_probs).reshape(n, f, m, -1)[:, :, -1]
+
+
+def schedule(kind: str, tau0: float, tau_end: float, fractions) -> np.ndarray:
+    """[F] the early gate's threshold at each cut."""
+    f = np.asarray(fractions, np.float64)
+    if kind == "fixed" or not np.isfinite(tau0):   # inf: the gate never commits early
+        return np.full(f.shape, tau0)
+    return tau0 + (min(tau_end, tau0) - tau0) * f
+
+
+def first_commit(confidence: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """[N] the first cut before the end whose confidence passes τ, -1 if none."""
+    passed = confidence[:, :-1] >= tau[None, :-1]
+    return np.where(passed.any(axis=1), np.argmax(passed, axis=1), -1)
+
+
+class _Baseline(NamedTuple):
+    """What the wait-for-the-end gate did with N episodes (decision level)."""
+
+    act: np.ndarray        # [N]
+    asks: np.ndarray       # [N]
+    intention: np.ndarray  # [N] acted-on intention (-1 abstained)
+
+
+def _baseline(fused_asks, setting_threshold, measure) -> _Baseline:
+    from jaxintent.robot import gate as gate_lib
+
+    d = jax.vmap(gate_lib.decide, in_axes=(0, None, None))(
+        jnp.asarray(fused_asks), measure, jnp.float32(setting_threshold))
+    act = np.asarray(d.act)
+    return _Baseline(act, np.asarray(d.asks), np.where(act, np.asarray(d.intention), -1))
+
+
+def _decision_rates(commit, early_intention, base: _Baseline, labels, times, duration,
+                    ask_time: float, max_asks: int) -> tuple[float, float]:
+    """(wrong-decision rate, mean reach time saved) of an early gate, before simulation."""
+    committed = commit >= 0
+    wrong = np.where(committed, early_intention != labels,
+                     base.act & (base.intention != labels))
+    saved_reach = np.where(committed, duration - times[np.arange(len(commit)),
+                                                        np.maximum(commit, 0)], 0.0)
+    saved_asks = np.where(committed, np.where(base.act, base.asks, max_asks) * ask_time, 0.0)
+    return float(wrong.mean()), float(np.mean(saved_reach + saved_asks))
+
+
+def calibrate(kind: str, confidence, fused, base: _Baseline, labels, stream: StreamDraws,
+              tau_end: float, candidates, fractions, ask_time: float, max_asks: int
+              ) -> dict[str, Any]:
+    """τ₀ of one schedule, chosen on calibration episodes (see the module docstring)."""
+    early = np.argmax(fused, axis=-1)
+    budget = float(np.mean(base.act & (base.intention != labels)))
+    best = {"tau0": float("inf"), "calibration_wrong_decision_rate": budget,
+            "calibration_time_saved_s": 0.0, "candidates": len(candidates)}
+    for tau0 in candidates:
+        if kind == "deadline" and tau0 < tau_end:
+            continue
+        commit = first_commit(confidence, schedule(kind, tau0, tau_end, fractions))
+        wrong, saved = _decision_rates(commit, early[np.arange(len(commit)),
+                                                     np.maximum(commit, 0)],
+                                       base, labels, stream.times, stream.duration, ask_time,
+                                       max_asks)
+        if wrong <= budget and saved > best["calibration_time_saved_s"]:
+            best = {"tau0": float(tau0), "calibration_wrong_decision_rate": wrong,
+                    "calibration_time_saved_s": saved, "candidates": len(candidates)}
+    best["calibration_budget_wrong_decision_rate"] = budget
+    return best
+
+

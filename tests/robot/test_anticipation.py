@@ -1,0 +1,147 @@
+"""Anticipatory execution in the stress test: early gates, their calibration, the run."""
+
+import json
+
+import numpy as np
+import pytest
+from ml_collections import config_dict
+
+from jaxintent import gesture, stress
+from jaxintent.robot import episode, gate
+from jaxintent.stress import _early_gate as anticipate
+from jaxintent.world import reaching
+
+PER_INTENTION, LEVELS = 3, 2
+FRACTIONS = (0.0, 0.25, 0.5, 0.75, 1.0)
+
+
+def _pool(world, rng):
+    """Real gesture predictions (batch and from partial reaches) on simulated reaches, and
+    a synthetic second modality, heard from the start, that names the true intention 70 %
+    of the time."""
+    k = world.scenario.num_intentions
+    parts = []
+    for level, spread in enumerate((0.02, 0.04)):
+        labels = np.repeat(np.arange(k), PER_INTENTION)
+        config = world.config.world.gesture.copy_and_resolve_references()
+        config.end_point_std = spread
+        reaches = reaching.generate_reaches(world.scenario, config, labels, rng)
+        n, f = len(labels), len(FRACTIONS)
+        duration = np.array([(len(h) - 1) / reaches.sample_rate for h in reaches.human])
+        cuts = (1 - np.asarray(FRACTIONS))[None] * duration[:, None]
+        prefix = gesture.predict_prefixes(world.moip, reaches.human, cuts,
+                                          world.config.gesture, reaches.sample_rate)
+        batch = np.stack([np.asarray(gesture.predict_log_proba(world.moip, h))
+                          for h in reaches.human])
+        named = np.where(rng.random(n) < 0.7, labels, rng.integers(k, size=n))
+        other = np.log(np.full((n, k), 0.02 / (k - 1)))
+        other[np.arange(n), named] = np.log(0.98)
+        log_probs = np.zeros((n, 4, k), np.float32)
+        log_probs[:, 1], log_probs[:, 0] = batch, other
+        mask = np.zeros((n, 4), bool)
+        mask[:, :2] = True
+        stream_lp = np.zeros((n, f, 4, k), np.float32)
+        stream_lp[:, :, 0] = other[:, None]
+        stream_lp[:, :, 1] = prefix.log_probs
+        stream_lp[:, -1, 1] = batch                      # the reach's end: the batch rows
+        stream_mask = np.zeros((n, f, 4), bool)
+        stream_mask[:, :, 0] = True
+        stream_mask[:, :, 1] = prefix.available
+        ends = np.stack([h[-1] for h in reaches.human])
+        stream_ends = np.where(prefix.available[..., None], prefix.end_point, np.nan)
+        stream_ends[:, -1] = ends
+        hands = np.stack([reaching.handover_point(world.scenario, config, e) for e in ends])
+        parts.append(stress.ObservationPool(
+            log_probs, mask, labels, np.full(n, level), ends, hands,
+            stress.StreamPool(stream_lp, stream_mask, stream_ends, duration)))
+    return stress.concatenate(parts)
+
+
+@pytest.fixture(scope="module")
+def pools(world):
+    return {"test": _pool(world, np.random.default_rng(15)),
+            "calibration": _pool(world, np.random.default_rng(16)),
+            "other_test": _pool(world, np.random.default_rng(17))}
+
+
+def _config(world, **stress_fields):
+    c = world.config.copy_and_resolve_references()
+    with c.unlocked():
+        c.robot = episode.default_config()
+        c.gate = gate.default_config()
+        c.stress = stress.default_config()
+    c.stress.pool_per_intention = PER_INTENTION
+    c.stress.noise_levels = config_dict.ConfigDict({"tight": {"end_point_std": 0.02},
+                                                    "loose": {"end_point_std": 0.04}})
+    c.stress.anticipate = True
+    c.stress.anticipation_fractions = FRACTIONS
+    c.stress.anticipation_thresholds = 8
+    c.stress.video_episodes = 0
+    for key, value in stress_fields.items():
+        c.stress[key] = value
+    return c
+
+
+def test_the_deadline_schedule_falls_to_the_end_gate_and_commits_come_first():
+    tau = anticipate.schedule("deadline", 0.99, 0.9, FRACTIONS)
+    assert tau[0] == pytest.approx(0.99) and tau[-1] == pytest.approx(0.9)
+    assert np.all(np.diff(tau) < 0)
+    np.testing.assert_allclose(anticipate.schedule("fixed", 0.95, 0.9, FRACTIONS), 0.95)
+    confidence = np.array([[0.1, 0.97, 0.99, 0.99, 0.99],   # first passes at cut 1
+                           [0.1, 0.1, 0.1, 0.1, 0.99],      # only at the end: no early commit
+                           [0.99, 0.1, 0.1, 0.1, 0.1]])     # at the onset
+    np.testing.assert_array_equal(anticipate.first_commit(confidence, np.full(5, 0.95)),
+                                  [1, -1, 0])
+
+
+def test_an_anticipatory_run_end_to_end(world, pools, tmp_path):
+    config = _config(world, episodes=60, calibration_episodes=200, coverages=(1.0,),
+                     alphas=(0.2,))
+    results = stress.evaluate(config, pools["calibration"], pools["test"], world.moip,
+                              world.scenario, tmp_path, progress=False)
+    written = json.loads((tmp_path / "stress.json").read_text())
+    a = written["anticipation"]
+    assert a == json.loads(json.dumps(results.anticipation))
+    assert (tmp_path / "anticipation.png").stat().st_size > 0
+    assert set(a["gates"]) == {"fixed", "deadline"}
+    wait = a["wait_for_the_end"]
+    assert wait["wrong_decision_rate"] == pytest.approx(results.deployed.wrong_decision_rate)
+    assert wait["wrong_handover_rate"] == pytest.approx(results.deployed.wrong_handover_rate)
+    for kind, row in a["gates"].items():
+        cal = row["calibration"]
+        # Chosen on the calibration episodes: no worse there than waiting for the end.
+        assert (cal["calibration_wrong_decision_rate"]
+                <= cal["calibration_budget_wrong_decision_rate"] + 1e-12), kind
+        assert sum(row["outcomes"].values()) == 60
+        assert row["wrong_handover_rate"] <= row["wrong_decision_rate"] + 1e-9
+        assert 0 <= row["early_commit_rate"] <= 1
+        if row["early_commit_rate"] == 0:
+            assert row["time_saved_s"]["estimate"] == 0.0
+        else:
+            assert row["commit_fraction_of_reach"]["p95"] < 1.0   # before the reach's end
+            assert row["early_handover_motion"]["nan_states"] == 0
+            assert row["asks_per_episode"] <= wait["asks_per_episode"] + 1e-12
+    for points in a["curve"].values():
+        rates = [p["early_commit_rate"] for p in points]
+        assert rates == sorted(rates, reverse=True)    # stricter thresholds commit less
+    assert a["simulated_handovers"] <= a["planned_handovers"]
+    assert "anticipatory (fixed" in stress.summary(results)
+
+
+def test_early_thresholds_come_from_the_calibration_episodes_only(world, pools, tmp_path):
+    config = _config(world, episodes=40, calibration_episodes=200, coverages=(1.0,),
+                     alphas=(0.2,))
+    runs = [stress.evaluate(config, pools["calibration"], pools[test], world.moip,
+                            world.scenario, tmp_path / test, progress=False)
+            for test in ("test", "other_test")]
+    # Other test episodes, the same calibration episodes: the same early gates.
+    for kind in ("fixed", "deadline"):
+        chosen = [r.anticipation["gates"][kind]["calibration"] for r in runs]
+        assert chosen[0] == chosen[1], kind
+
+
+def test_a_pool_without_streams_is_refused(world, pools):
+    draws = stress.draw_episodes(pools["test"]._replace(stream=None), _config(world).stress,
+                                 5, 3, LEVELS, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="stress.anticipate"):
+        anticipate.stream_draws(pools["test"]._replace(stream=None), draws, FRACTIONS)

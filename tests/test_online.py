@@ -1,0 +1,322 @@
+"""Streaming fusion against the batch pool: a replayed stream ends where ``fuse`` of its final
+per-modality beliefs is, and every step in between is ``fuse`` of the beliefs so far."""
+
+import contextlib
+import doctest
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxintent as ji
+from jaxintent import online
+from jaxintent.online import _replay, _state
+from tests.helpers import assert_close
+
+M, K = 4, 9
+
+
+def random_grid(rng, e, f, m=M, k=K, p_available=0.6):
+    """Per-modality predictions at f cut times of e episodes, some cut times tied."""
+    times = np.sort(rng.integers(0, f, (e, f)), axis=1).astype(np.float32) * 0.25
+    lp = np.log(rng.dirichlet(np.full(k, 0.5), size=(e, f, m))).astype(np.float32)
+    ok = rng.random((e, f, m)) < p_available
+    return times, lp, ok
+
+
+def reference_rows(events, m=M):
+    """[T, M, K] rows and [T, M] mask after each event, by a plain loop: the latest
+    available event of each modality replaces its row."""
+    t_count, k = np.shape(events.log_probs)
+    rows = np.full((m, k), ji.UNAVAILABLE, np.float32)
+    mask = np.zeros(m, bool)
+    all_rows, all_masks = [], []
+    for t in range(t_count):
+        if events.available[t]:
+            rows[events.modality[t]] = events.log_probs[t]
+            mask[events.modality[t]] = True
+        all_rows.append(rows.copy())
+        all_masks.append(mask.copy())
+    return np.stack(all_rows), np.stack(all_masks)
+
+
+def one(events, e):
+    return online.Event(*(np.asarray(x)[e] for x in events))
+
+
+def test_replay_is_fuse_of_the_beliefs_so_far_batched_and_not():
+    rng = np.random.default_rng(0)
+    events = online.events_from_grid(*random_grid(rng, e=5, f=6))
+    batch = online.replay_batch(events, M)
+    assert batch.log_probs.shape == (5, 6 * M, K) and batch.available.shape == (5, 6 * M, M)
+    for e in range(5):
+        stream = one(events, e)
+        rows, mask = reference_rows(stream)
+        single = online.replay(stream, M)
+        expected = ji.fuse(jnp.asarray(rows), jnp.asarray(mask))
+        assert_close(single.log_probs, expected, atol=1e-5)
+        assert_close(batch.log_probs[e], expected, atol=1e-5)
+        np.testing.assert_array_equal(single.available, mask)
+        np.testing.assert_array_equal(single.times, stream.time)
+        # The final posterior is fuse of the final rows and mask.
+        assert_close(single.log_probs[-1], ji.fuse(jnp.asarray(rows[-1]),
+                                                   jnp.asarray(mask[-1])), atol=1e-5)
+
+
+def test_update_replays_like_replay():
+    rng = np.random.default_rng(1)
+    stream = one(online.events_from_grid(*random_grid(rng, e=1, f=5)), 0)
+    state = online.init(M, K)
+    fused = []
+    for t in range(len(stream.time)):
+        state = online.update(state, online.Event(*(x[t] for x in stream)))
+        fused.append(online.posterior(state))
+    assert_close(np.stack(fused), online.replay(stream, M).log_probs, atol=1e-6)
+    assert int(state.updates) == int(stream.available.sum())
+    assert float(state.time) == float(stream.time[-1])
+
+
+def _some_state(rng):
+    state = online.init(M, K)
+    for m in (0, 2):
+        lp = np.log(rng.dirichlet(np.ones(K))).astype(np.float32)
+        state = online.update(state, online.Event.of(0.1 * (m + 1), m, lp))
+    return state
+
+
+@pytest.mark.parametrize("modality", [0, 1])  # one that has spoken, one that has not
+def test_an_unavailable_event_changes_nothing_but_the_time(modality):
+    rng = np.random.default_rng(2)
+    state = _some_state(rng)
+    lp = np.log(rng.dirichlet(np.ones(K))).astype(np.float32)
+    after = online.update(state, online.Event.of(0.7, modality, lp, available=False))
+    np.testing.assert_array_equal(online.posterior(after), online.posterior(state))
+    np.testing.assert_array_equal(after.log_probs, state.log_probs)
+    np.testing.assert_array_equal(after.available, state.available)
+    assert int(after.updates) == int(state.updates)
+    assert float(after.time) == np.float32(0.7)
+
+
+def test_an_update_replaces_only_its_own_row():
+    rng = np.random.default_rng(3)
+    state = _some_state(rng)
+    for m in range(M):
+        lp = np.log(rng.dirichlet(np.ones(K))).astype(np.float32)
+        after = online.update(state, online.Event.of(1.0, m, lp))
+        others = np.arange(M) != m
+        np.testing.assert_array_equal(after.log_probs[others], state.log_probs[others])
+        np.testing.assert_array_equal(after.available[others], state.available[others])
+        np.testing.assert_array_equal(after.log_probs[m], lp)  # replaced, not multiplied
+        assert bool(after.available[m])
+        assert int(after.updates) == int(state.updates) + 1
+
+
+def test_nothing_available_is_the_prior():
+    state = online.init(M, K)
+    assert state.log_probs.shape == (M, K) and not state.available.any()
+    np.testing.assert_array_equal(state.log_probs, np.full((M, K), ji.UNAVAILABLE))
+    assert_close(online.posterior(state), np.full(K, -np.log(K)))
+    prior = np.log(np.random.default_rng(4).dirichlet(np.ones(K))).astype(np.float32)
+    assert_close(online.posterior(state, log_prior=jnp.asarray(prior)), prior, atol=1e-6)
+    times, lp, ok = random_grid(np.random.default_rng(5), e=2, f=3)
+    silent = online.replay_batch(online.events_from_grid(times, lp, ~np.ones_like(ok)), M)
+    assert_close(silent.log_probs, np.full((2, 3 * M, K), -np.log(K)))
+
+
+def test_order_within_equal_times_does_not_change_the_final_posterior():
+    rng = np.random.default_rng(6)
+    times, lp, ok = random_grid(rng, e=1, f=8)
+    stream = one(online.events_from_grid(times, lp, ok), 0)
+    final = online.replay(stream, M).log_probs[-1]
+    for _ in range(5):
+        # A random order of the events, kept sorted by time: only ties are permuted.
+        order = np.lexsort((rng.random(len(stream.time)), stream.time))
+        shuffled = online.Event(*(x[order] for x in stream))
+        np.testing.assert_array_equal(online.replay(shuffled, M).log_probs[-1], final)
+
+
+def test_weights_prior_and_learned_params_match_their_batch_fusion():
+    rng = np.random.default_rng(7)
+    events = online.events_from_grid(*random_grid(rng, e=3, f=4))
+    finals = [reference_rows(one(events, e)) for e in range(3)]
+    rows = jnp.asarray(np.stack([r[-1] for r, _ in finals]))
+    mask = jnp.asarray(np.stack([m[-1] for _, m in finals]))
+    w = jnp.asarray(rng.uniform(0, 2, M), jnp.float32)
+    prior = jnp.asarray(np.log(rng.dirichlet(np.ones(K))), jnp.float32)
+    got = online.replay_batch(events, M, weights=w, log_prior=prior).log_probs[:, -1]
+    assert_close(got, ji.fuse(rows, mask, w, prior), atol=1e-5)
+    pool = ji.reliability.WeightedPoolParams.from_weights(rng.uniform(0.2, 2, (M, K)), 0.7)
+    alpha = rng.uniform(0.5, 3, (M, K, K)) + 2 * np.eye(K)
+    dirichlet = ji.reliability.DirichletParams.from_alpha(alpha, rng.dirichlet(np.ones(K)))
+    for params in (pool, dirichlet):
+        got = online.replay_batch(events, M, params=params).log_probs[:, -1]
+        assert_close(got, ji.reliability.fuse_learned(params, rows, mask), atol=1e-5)
+        state = online.State(rows[0], mask[0], jnp.float32(0), jnp.int32(0))
+        assert_close(online.posterior(state, params=params),
+                     ji.reliability.fuse_learned(params, rows[0], mask[0]), atol=1e-5)
+
+
+def test_update_vmaps_over_a_batch_of_states():
+    rng = np.random.default_rng(8)
+    b = 16
+    states = jax.vmap(lambda _: online.init(M, K))(jnp.arange(b))
+    lp = jnp.asarray(np.log(rng.dirichlet(np.ones(K), size=b)), jnp.float32)
+    events = online.Event(jnp.ones(b), jnp.asarray(rng.integers(0, M, b), jnp.int32), lp,
+                          jnp.asarray(rng.random(b) < 0.5))
+    after = jax.vmap(online.update)(states, events)
+    expected = jax.vmap(lambda s, e: online.posterior(online.update(s, e)))(states, events)
+    assert_close(online.posterior(after), expected, atol=1e-6)  # a batched state fuses too
+
+
+def test_replay_inside_an_outer_jit_checks_shapes_only():
+    rng = np.random.default_rng(13)
+    events = online.events_from_grid(*random_grid(rng, e=2, f=3))
+    inside = jax.jit(lambda e: online.replay_batch(e, M).log_probs)
+    assert_close(inside(events), online.replay_batch(events, M).log_probs, atol=1e-6)
+    with pytest.raises(ValueError, match=r"events.time: expected shape \[E, T\]"):
+        jax.jit(lambda e: online.replay_batch(e, M))(one(events, 0))
+
+
+def test_events_from_grid_sorts_stably_by_time():
+    times = np.array([0.5, 0.0, 0.5], np.float32)  # [F], shared; cut 1 comes first
+    lp = np.log(np.random.default_rng(9).dirichlet(np.ones(K), size=(2, 3, 2)))
+    ok = np.ones((2, 3, 2), bool)
+    ok[1, 0, 1] = False
+    events = online.events_from_grid(times, lp, ok)
+    assert events.time.shape == (2, 6) and events.log_probs.shape == (2, 6, K)
+    np.testing.assert_array_equal(events.time[0], [0.0, 0.0, 0.5, 0.5, 0.5, 0.5])
+    np.testing.assert_array_equal(events.modality[0], [0, 1, 0, 1, 0, 1])
+    assert_close(events.log_probs[0, 2], lp[0, 0, 0])   # cut 0 before cut 2 at one time
+    assert_close(events.log_probs[0, 4], lp[0, 2, 0])
+    assert not events.available[1, 3] and (events.log_probs[1, 3] == ji.UNAVAILABLE).all()
+    assert events.time.dtype == np.float32 and events.modality.dtype == np.int32
+    single = online.events_from_grid(times, lp[0], ok[0])
+    for a, b in zip(single, events, strict=True):
+        np.testing.assert_array_equal(a, b[0])
+
+
+@contextlib.contextmanager
+def count_traces():
+    """Counts jaxpr traces (JAX reports each as a monitoring event) inside the block."""
+    counter = {"traces": 0}
+
+    def listener(event, duration, **kwargs):
+        if event == "/jax/core/compile/jaxpr_trace_duration":
+            counter["traces"] += 1
+
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        yield counter
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
+
+
+def test_jit_compiles_once_per_shape():
+    # M = 3, K = 7 and T = 11 are shapes no other test compiles: the first call traces.
+    rng = np.random.default_rng(10)
+
+    def stream(t):
+        lp = np.log(rng.dirichlet(np.ones(7), size=t)).astype(np.float32)
+        return online.Event(np.sort(rng.random(t)).astype(np.float32),
+                            rng.integers(0, 3, t).astype(np.int32), lp, rng.random(t) < 0.7)
+
+    def run(s, weights):
+        state = online.init(3, 7)
+        e = online.Event.of(s.time[0], s.modality[0], s.log_probs[0], s.available[0])
+        jax.block_until_ready(online.posterior(online.update(state, e), weights))
+        jax.block_until_ready(online.replay(s, 3, weights=weights))
+        batch = online.Event(*(np.stack([x, x]) for x in s))
+        jax.block_until_ready(online.replay_batch(batch, 3, weights=weights))
+
+    with count_traces() as first:
+        run(stream(11), np.ones(3, np.float32))
+    assert first["traces"] >= 4, "no trace seen: has JAX renamed its trace event?"
+    with count_traces() as again:
+        for _ in range(3):  # new values, same shapes: nothing is traced again
+            run(stream(11), rng.uniform(0, 2, 3).astype(np.float32))
+        python_scalars = online.Event.of(0.25, 1, np.zeros(7, np.float32), True)
+        online.update(online.init(3, 7), python_scalars)
+    assert again["traces"] == 0
+    with count_traces() as longer:
+        run(stream(12), np.ones(3, np.float32))
+    assert longer["traces"] >= 2  # the replays of a new T compile once more
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    (lambda e: e._replace(time=e.time[::-1].copy()),
+     r"events.time: not sorted: 0.5 s at 2 comes after 1 s at 1"),
+    (lambda e: e._replace(time=np.where(np.arange(6) == 3, np.nan, e.time)),
+     r"events.time: NaN at 3"),
+    (lambda e: e._replace(modality=np.where(np.arange(6) == 2, 4, e.modality)),
+     r"events.modality: 4 at 2 is outside \[0, 4\)"),
+    (lambda e: e._replace(modality=e.modality - 1), r"events.modality: -1 at 0"),
+    (lambda e: e._replace(log_probs=e.log_probs[:5]), r"events.log_probs: expected shape"),
+    (lambda e: e._replace(log_probs=e.log_probs[..., 0]), r"events.log_probs: expected"),
+    (lambda e: e._replace(available=e.available[:4]), r"events.available: expected shape"),
+    (lambda e: e._replace(available=e.available.astype(int)), r"events.available: .*bool"),
+    (lambda e: e._replace(modality=e.modality.astype(np.float32)), r"events.modality: .*int"),
+    (lambda e: e._replace(log_probs=np.where(np.arange(6)[:, None] == 1, np.nan,
+                                             e.log_probs)), r"events.log_probs: nan at \(1, 0\)"),
+])
+def test_bad_events_are_named_by_field_and_position(change, message):
+    times = np.array([0.0, 0.5, 1.0], np.float32)
+    lp = np.log(np.full((3, 2, K), 1 / K))
+    events = online.events_from_grid(times, lp, np.ones((3, 2), bool))
+    events = events._replace(modality=np.array([0, 1, 2, 3, 0, 1], np.int32))
+    with pytest.raises(ValueError, match=message):
+        online.replay(change(events), M)
+
+
+def test_bad_batches_and_arguments_are_named():
+    times, lp, ok = random_grid(np.random.default_rng(11), e=3, f=4)
+    events = online.events_from_grid(times, lp, ok)
+    time = np.array(events.time)
+    time[1, 5] = -1.0
+    with pytest.raises(ValueError, match=r"events.time: not sorted: -1 s at \(1, 5\)"):
+        online.replay_batch(events._replace(time=time), M)
+    with pytest.raises(ValueError, match=r"events.time: expected shape \[E, T\]"):
+        online.replay_batch(one(events, 0), M)
+    with pytest.raises(ValueError, match=r"events.time: expected shape \[T\]"):
+        online.replay(events, M)
+    with pytest.raises(ValueError, match=r"events.modality: 3 at \(0, 3\) is outside"):
+        online.replay_batch(events, 3)
+    with pytest.raises(ValueError, match=r"weights: expected shape \[M\] = \(4,\)"):
+        online.replay_batch(events, M, weights=np.ones(3))
+    with pytest.raises(ValueError, match=r"weights: must be finite and ≥ 0; -1 at 2"):
+        online.replay_batch(events, M, weights=np.array([1, 1, -1, 1.0]))
+    with pytest.raises(ValueError, match=r"log_prior: expected shape \[K\] = \(9,\)"):
+        online.replay_batch(events, M, log_prior=np.zeros(K - 1))
+    pool = ji.reliability.WeightedPoolParams.from_weights(np.ones(M))
+    with pytest.raises(ValueError, match="not both"):
+        online.replay_batch(events, M, weights=np.ones(M), params=pool)
+    with pytest.raises(ValueError, match=r"params.raw_weights: expected shape"):
+        online.replay_batch(events, M + 1, params=pool)
+
+
+def test_bad_grids_are_named():
+    times, lp, ok = random_grid(np.random.default_rng(12), e=2, f=3)
+    with pytest.raises(ValueError, match=r"available: expected bool \[E, F, M\] = \(2, 3, 4\)"):
+        online.events_from_grid(times, lp, ok[..., :3])
+    with pytest.raises(ValueError, match=r"available: .*dtype int"):
+        online.events_from_grid(times, lp, ok.astype(int))
+    with pytest.raises(ValueError, match=r"times: expected real cut times \[E, F\] = \(2, 3\)"):
+        online.events_from_grid(times[:, :2], lp, ok)
+    with pytest.raises(ValueError, match=r"log_probs: expected floating-point \[E, F, M, K\]"):
+        online.events_from_grid(times, lp[0, 0], ok[0, 0])
+    bad = times.copy()
+    bad[1, 2] = np.nan
+    with pytest.raises(ValueError, match=r"times: NaN at \(1, 2\)"):
+        online.events_from_grid(bad, lp, ok)
+    nan = lp.copy()
+    nan[0, 1, 2, 5] = np.nan
+    ok[0, 1, 2] = True
+    with pytest.raises(ValueError, match=r"log_probs: nan at \(0, 1, 2, 5\) is available"):
+        online.events_from_grid(times, nan, ok)
+    ok[0, 1, 2] = False  # an unavailable prediction may hold anything: it is never read
+    assert (online.events_from_grid(times, nan, ok).log_probs[0] == ji.UNAVAILABLE).any()
+
+
+@pytest.mark.parametrize("module", [online, _state, _replay])
+def test_doctests(module):
+    assert doctest.testmod(module).failed == 0
