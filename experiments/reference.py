@@ -190,7 +190,9 @@ def _anticipation_lines(stress, prov) -> list[str]:
              f"{wait['success_rate']:.3f} | {wait['asks_per_episode']:.2f} |"]
     for kind, row in a["gates"].items():
         tau = "never" if row["tau0"] is None else f"{row['tau0']:.7g}"
-        lines.append(f"| {kind} early gate | {tau} | {row['early_commit_rate']:.3f} | "
+        schedule, handover = kind.split("/")
+        lines.append(f"| {schedule} early gate, handover on the {handover} end point | {tau} | "
+                     f"{row['early_commit_rate']:.3f} | "
                      f"{_iv(row['time_saved_s'], 2)} | {row['wrong_decision_rate']:.3f} | "
                      f"{row['wrong_handover_rate']:.3f} | {row['success_rate']:.3f} | "
                      f"{row['asks_per_episode']:.2f} |")

@@ -251,12 +251,14 @@ def test_report_markdown_captions_every_figure():
 def _anticipation(rng):
     def gate(kind):
         saved = float(rng.uniform(0.2, 0.8))
-        return {"schedule": kind, "wrong_decision_rate": float(rng.uniform(0.01, 0.05)),
+        return {"schedule": kind.split("/")[0], "handover": kind.split("/")[1],
+                "wrong_decision_rate": float(rng.uniform(0.01, 0.05)),
                 "time_saved_s": {"estimate": saved, "low": saved - 0.1, "high": saved + 0.1}}
 
     curve = {kind: [{"wrong_decision_rate": w, "mean_time_saved_s": 10 * w}
                     for w in np.linspace(0.01, 0.2, 12)] for kind in ("fixed", "deadline")}
-    return {"curve": curve, "gates": {k: gate(k) for k in ("fixed", "deadline")},
+    return {"curve": curve, "gates": {k: gate(k) for k in ("fixed/predicted", "fixed/observed",
+                                                            "deadline/predicted")},
             "wait_for_the_end": {"wrong_decision_rate": 0.02}}
 
 

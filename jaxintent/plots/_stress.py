@@ -45,8 +45,9 @@ def anticipation_tradeoff(anticipation: Mapping) -> Figure:
         ``gates`` and the ``wait_for_the_end`` baseline.
 
     Returns:
-      A figure of one panel: a curve per schedule, the calibrated gates as stars with
-      their bootstrap interval of the time saved, the wait-for-the-end gate at zero.
+      A figure of one panel: a curve per schedule, the calibrated gates (star: handover
+      on the predicted end point; plus: on the observed one) with their bootstrap interval
+      of the time saved, the wait-for-the-end gate at zero.
     """
     fig = Figure(figsize=(6, 4.2))
     ax = fig.subplots()
@@ -57,12 +58,14 @@ def anticipation_tradeoff(anticipation: Mapping) -> Figure:
             x, y = zip(*pts, strict=True)
             (line,) = ax.plot(x, y, marker="o", ms=3, label=f"{kind} early gate (thresholds)")
             colours[kind] = line.get_color()
-    for kind, row in anticipation["gates"].items():
+    markers = {"predicted": "*", "observed": "P"}
+    for name, row in anticipation["gates"].items():
         saved = row["time_saved_s"]
         ax.errorbar([row["wrong_decision_rate"]], [saved["estimate"]],
                     yerr=[[saved["estimate"] - saved["low"]], [saved["high"] - saved["estimate"]]],
-                    marker="*", ms=12, color=colours.get(kind, "k"), mec="k", zorder=3,
-                    label=f"{kind}: chosen on calibration")
+                    marker=markers.get(row.get("handover"), "*"), ms=11,
+                    color=colours.get(row.get("schedule", name), "k"), mec="k", zorder=3,
+                    label=f"{name}: chosen on calibration")
     wait = anticipation["wait_for_the_end"]
     ax.scatter([wait["wrong_decision_rate"]], [0.0], color="k", marker="x", zorder=3,
                label="wait for the end of the reach")

@@ -18,11 +18,13 @@ candidate that saves the most reach time there while its wrong-decision rate sta
 below the wait-for-the-end gate's on the same calibration episodes (if none does, the early
 gate never commits). The test episodes only score the choice.
 
-A committed robot fetches at once; its handover motion begins after the fetch, and the
-primitive is conditioned on the latest wrist end-point estimate at that moment (the
-gesture model's prediction from the partial reach, or the observed end point if the reach
-is over by then): the plan is open loop from that instant. The person's true hand is
-where success is measured, so a wrong end-point estimate costs a miss. The episode
+A committed robot fetches at once. Its handover (``stress.anticipation_handover``, each
+mode reported): ``predicted`` begins when the fetch ends, the primitive conditioned on
+the latest wrist end-point estimate at that moment (the gesture model's prediction from
+the partial reach, or the observed end point if the reach is over by then), open loop
+from that instant; ``observed`` waits, lifted object in hand, for the reach to end and is
+conditioned on the observed end point. The person's true hand is where success is
+measured, so a wrong end-point estimate costs a miss. The episode
 ends (its completion time, counted from the reach's onset) when the motion ends, but not
 before the reach does: ``max(t_commit + motion, reach duration)``; waiting for the end,
 ``reach duration + asks * ask_time + motion``, and an abstention costs ``reach duration +
@@ -59,20 +61,37 @@ from jaxintent.stress._simulate import Handovers
 from jaxintent.timing import Timings
 
 
-def _plan(controller, stream: StreamDraws, episodes, cuts, intentions, *, ik_iterations):
-    """Plans of early commits: conditioned on the latest end-point estimate at the moment
-    the handover motion begins (after the fetch)."""
+def _plan(controller, stream: StreamDraws, episodes, cuts, intentions, *, handover: str,
+          ik_iterations: int):
+    """Plans of early commits and the wait before each handover motion.
+
+    ``handover = "predicted"``: the handover motion begins when the fetch ends, conditioned
+    on the latest end-point estimate at that moment (the observed end point if the reach is
+    over by then). ``"observed"``: it begins no earlier than the reach's end, conditioned on
+    the observed end point; the robot holds the lifted object (or its home posture) still
+    meanwhile, which the returned wait adds to the episode's time (the simulated plan is the
+    same motion without the pause).
+
+    Returns:
+      ``(plans, latest [H] the cut whose estimate was used, wait [H] s)``.
+    """
     times = stream.times[episodes]
     first = episode_lib.plan_handovers(      # the fetch's duration depends on the intention
         controller, intentions, np.zeros((len(episodes), 3)), stream.hands[episodes],
         np.zeros(len(episodes), bool), ik_iterations=ik_iterations)
     begins = times[np.arange(len(episodes)), cuts] + np.asarray(first.moip_start)
-    latest = np.sum(times <= begins[:, None] + 1e-9, axis=1) - 1          # [H] cut index
+    if handover == "observed":
+        latest = np.full(len(episodes), times.shape[1] - 1)
+        wait = np.maximum(stream.duration[episodes] - begins, 0.0)
+    else:
+        latest = np.sum(times <= begins[:, None] + 1e-9, axis=1) - 1      # [H] cut index
+        wait = np.zeros(len(episodes))
     ends = stream.end_points[episodes, latest]
     observed = np.all(np.isfinite(ends), axis=-1)
-    return episode_lib.plan_handovers(
+    plans = episode_lib.plan_handovers(
         controller, intentions, np.where(observed[:, None], ends, 0.0),
-        stream.hands[episodes], observed, ik_iterations=ik_iterations), latest
+        stream.hands[episodes], observed, ik_iterations=ik_iterations)
+    return plans, latest, wait
 
 
 class _Test(NamedTuple):
@@ -121,24 +140,30 @@ def anticipate(config: config_dict.ConfigDict, pools: dict[str, ObservationPool]
     every = np.concatenate([np.stack([np.arange(n), c], 1) for c in
                             [*commits.values(), *sum(curve_commits.values(), [])]])
     pairs = np.unique(every[every[:, 1] >= 0], axis=0)                      # [H, 2]
-    with timings.timed("anticipation_plan"):
-        plans, latest = _plan(handovers.controller, test.stream, pairs[:, 0], pairs[:, 1],
-                              test.early[pairs[:, 0], pairs[:, 1]],
-                              ik_iterations=int(config.robot.ik_iterations))
-        jax.block_until_ready(plans)
-    motion = np.asarray(plans.measure_time) - float(handovers.controller.limits.settle_time)
     pair_index = np.full((n, len(fractions)), -1)
     pair_index[pairs[:, 0], pairs[:, 1]] = np.arange(len(pairs))
     chosen_pairs = np.unique(np.concatenate([pair_index[np.arange(n), c][c >= 0]
                                              for c in commits.values()]))
-    outcome = _simulate(config, handovers, plans, chosen_pairs,
-                        test.labels[pairs[chosen_pairs, 0]], timings, progress=progress)
-    simulated = np.full(len(pairs), -1)
-    simulated[chosen_pairs] = np.arange(len(chosen_pairs))
-    rows = {kind: _gate_row(kind, commit, chosen[kind], tau_end, test, pair_index, motion,
-                            outcome, simulated, latest, config)
-            for kind, commit in commits.items()}
-    curve = {kind: [_curve_point(t, c, test, pair_index, motion, config)
+    rows, motions = {}, {}
+    for mode in s.anticipation_handover:
+        with timings.timed("anticipation_plan"):
+            plans, latest, wait = _plan(handovers.controller, test.stream, pairs[:, 0],
+                                        pairs[:, 1], test.early[pairs[:, 0], pairs[:, 1]],
+                                        handover=mode,
+                                        ik_iterations=int(config.robot.ik_iterations))
+            jax.block_until_ready(plans)
+        motions[mode] = (np.asarray(plans.measure_time)
+                         - float(handovers.controller.limits.settle_time) + wait)
+        outcome = _simulate(config, handovers, plans, chosen_pairs,
+                            test.labels[pairs[chosen_pairs, 0]], timings, progress=progress)
+        simulated = np.full(len(pairs), -1)
+        simulated[chosen_pairs] = np.arange(len(chosen_pairs))
+        for kind, commit in commits.items():
+            rows[f"{kind}/{mode}"] = _gate_row(kind, commit, chosen[kind], tau_end, test,
+                                               pair_index, motions[mode], outcome, simulated,
+                                               latest, config) | {"handover": mode}
+    first_mode = s.anticipation_handover[0]
+    curve = {kind: [_curve_point(t, c, test, pair_index, motions[first_mode], config)
                     for t, c in zip(_usable(kind, candidates, tau_end), curve_commits[kind],
                                     strict=True)]
              for kind in SCHEDULES}
@@ -146,9 +171,10 @@ def anticipate(config: config_dict.ConfigDict, pools: dict[str, ObservationPool]
             "gates": rows, "curve": curve,
             "curve_note": "every early-gate threshold candidate applied to the test "
                           "episodes (descriptive: nothing is chosen from it); time from the "
-                          "planned motions, wrong decisions before simulation",
-            "planned_handovers": int(len(pairs)),
-            "simulated_handovers": int(len(chosen_pairs)),
+                          f"planned motions (handover: {first_mode}), wrong decisions before "
+                          "simulation",
+            "planned_handovers": int(len(pairs)) * len(s.anticipation_handover),
+            "simulated_handovers": int(len(chosen_pairs)) * len(s.anticipation_handover),
             "stream_accuracy_per_cut": [float(np.mean(test.early[:, f] == test.labels))
                                         for f in range(len(fractions))]}
 

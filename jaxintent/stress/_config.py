@@ -12,6 +12,7 @@ from jaxintent.robot.backends import BACKENDS
 
 NOISE_FIELDS = ("speech_snr_db", "gaze_offset_deg", "end_point_std")
 DEPLOY = ("fixed", "risk")
+HANDOVER_MODES = ("predicted", "observed")  # stress.anticipation_handover
 
 
 def default_config() -> config_dict.ConfigDict:
@@ -70,6 +71,10 @@ def default_config() -> config_dict.ConfigDict:
     # confidences): the time-saved curve's points, and the candidates the calibrated
     # early gates are chosen from.
     c.anticipation_thresholds = 24
+    # How a committed robot's handover motion is conditioned, each reported: "predicted"
+    # begins when the fetch ends, on the latest end-point estimate of the partial reach;
+    # "observed" waits for the reach to end and its observed end point.
+    c.anticipation_handover = ("predicted", "observed")
     c.chunk_size = 256          # episodes per MuJoCo C rollout call (memory bound)
     c.video_episodes = 3        # handovers rendered to handovers.gif (0: none)
     c.video_fps = 20            # frames per second of simulated time in the GIF
@@ -118,6 +123,10 @@ def check_config(config: config_dict.ConfigDict) -> None:
             or any(b <= a for a, b in zip(fractions, fractions[1:], strict=False))):
         raise ValueError(f"stress.anticipation_fractions must rise within [0, 1] and end at "
                          f"1.0 (the reach's end), got {list(s.anticipation_fractions)}")
+    modes = tuple(s.anticipation_handover)
+    if not modes or any(m not in HANDOVER_MODES for m in modes) or len(set(modes)) < len(modes):
+        raise ValueError(f"stress.anticipation_handover must list distinct modes of "
+                         f"{HANDOVER_MODES}, got {list(modes)}")
     if int(s.anticipation_thresholds) < 2:
         raise ValueError(f"stress.anticipation_thresholds must be at least 2, got "
                          f"{s.anticipation_thresholds}")

@@ -103,7 +103,8 @@ def test_an_anticipatory_run_end_to_end(world, pools, tmp_path):
     a = written["anticipation"]
     assert a == json.loads(json.dumps(results.anticipation))
     assert (tmp_path / "anticipation.png").stat().st_size > 0
-    assert set(a["gates"]) == {"fixed", "deadline"}
+    assert set(a["gates"]) == {f"{k}/{m}" for k in ("fixed", "deadline")
+                               for m in ("predicted", "observed")}
     wait = a["wait_for_the_end"]
     assert wait["wrong_decision_rate"] == pytest.approx(results.deployed.wrong_decision_rate)
     assert wait["wrong_handover_rate"] == pytest.approx(results.deployed.wrong_handover_rate)
@@ -117,6 +118,8 @@ def test_an_anticipatory_run_end_to_end(world, pools, tmp_path):
         assert 0 <= row["early_commit_rate"] <= 1
         if row["early_commit_rate"] == 0:
             assert row["time_saved_s"]["estimate"] == 0.0
+        if row["handover"] == "observed":      # never on a predicted end point
+            assert row["handovers_begun_before_the_reach_ended"] == 0
         else:
             assert row["commit_fraction_of_reach"]["p95"] < 1.0   # before the reach's end
             assert row["early_handover_motion"]["nan_states"] == 0
@@ -125,7 +128,12 @@ def test_an_anticipatory_run_end_to_end(world, pools, tmp_path):
         rates = [p["early_commit_rate"] for p in points]
         assert rates == sorted(rates, reverse=True)    # stricter thresholds commit less
     assert a["simulated_handovers"] <= a["planned_handovers"]
-    assert "anticipatory (fixed" in stress.summary(results)
+    # The same commits, only the handover differs: the same decisions.
+    for kind in ("fixed", "deadline"):
+        p, o = a["gates"][f"{kind}/predicted"], a["gates"][f"{kind}/observed"]
+        assert p["early_commit_rate"] == o["early_commit_rate"]
+        assert p["wrong_decision_rate"] == o["wrong_decision_rate"]
+    assert "anticipatory (fixed/predicted" in stress.summary(results)
 
 
 def test_early_thresholds_come_from_the_calibration_episodes_only(world, pools, tmp_path):
@@ -136,7 +144,7 @@ def test_early_thresholds_come_from_the_calibration_episodes_only(world, pools, 
             for test in ("test", "other_test")]
     # Other test episodes, the same calibration episodes: the same early gates.
     for kind in ("fixed", "deadline"):
-        chosen = [r.anticipation["gates"][kind]["calibration"] for r in runs]
+        chosen = [r.anticipation["gates"][f"{kind}/predicted"]["calibration"] for r in runs]
         assert chosen[0] == chosen[1], kind
 
 
