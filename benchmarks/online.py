@@ -79,10 +79,8 @@ def latency(rng) -> dict:
     def api():
         return jax.block_until_ready(online.posterior(online.update(state, event)))
 
-    step = jax.jit(lambda s, e: online.posterior(online.update(s, e)))
-
     def fused():
-        return jax.block_until_ready(step(state, event))
+        return jax.block_until_ready(online.step(state, event)[1])
 
     rows, mask = np.asarray(state.log_probs).copy(), np.asarray(state.available).copy()
     lp, m = np.asarray(event.log_probs), int(event.modality)
@@ -95,7 +93,8 @@ def latency(rng) -> dict:
     np.testing.assert_allclose(api(), peer(), rtol=1e-5, atol=1e-5)
     t_api, t_fused, t_np = (_common.median_time(f, warmup=20, repeat=200, min_time=1.0)
                             for f in (api, fused, peer))
-    print(f"batch 1: update + posterior {t_api * 1e6:.1f} µs (one jit: {t_fused * 1e6:.1f} µs),"
+    print(f"batch 1: update + posterior {t_api * 1e6:.1f} µs (online.step, one jit: "
+          f"{t_fused * 1e6:.1f} µs),"
           f" numpy {t_np * 1e6:.1f} µs; goal ≤ {GOAL_LATENCY_S * 1e3:g} ms: "
           f"{'met' if t_api <= GOAL_LATENCY_S else 'missed'}")
     return {"jax_s": t_api, "jax_one_jit_s": t_fused, "numpy_s": t_np,

@@ -213,6 +213,10 @@ def _online(record: dict) -> list[Row]:
     lat, shape = record["latency"], f"M={record['M']}, K={record['K']}"
     rows = [Row("online", f"`update` + `posterior`, batch 1 ({shape})", _seconds(lat["jax_s"]),
                 "numpy", _seconds(lat["numpy_s"]), _ratio(lat["ratio_vs_numpy"]))]
+    if "jax_one_jit_s" in lat:
+        rows.append(Row("online", f"`step` (both in one jit), batch 1 ({shape})",
+                        _seconds(lat["jax_one_jit_s"]), "numpy", _seconds(lat["numpy_s"]),
+                        _ratio(lat["numpy_s"] / lat["jax_one_jit_s"])))
     batched = sorted(record["rows"], key=lambda r: r["batch"])[-1:]
     rows += [Row("online", f"batched `update`, B={_count(r['batch'])} states",
                  _rate(r["jax_updates_per_s"], "upd"), "numpy (in place)",

@@ -112,6 +112,19 @@ def test_an_update_replaces_only_its_own_row():
         assert int(after.updates) == int(state.updates) + 1
 
 
+def test_step_is_update_then_posterior():
+    rng = np.random.default_rng(4)
+    state = _some_state(rng)
+    weights = jnp.asarray(rng.uniform(0.2, 2.0, M), jnp.float32)
+    for m in range(M):
+        event = online.Event.of(1.0, m, np.log(rng.dirichlet(np.ones(K))).astype(np.float32))
+        new, fused = online.step(state, event, weights)
+        expected = online.update(state, event)
+        for got, want in zip(new, expected, strict=True):
+            np.testing.assert_array_equal(got, want)
+        np.testing.assert_allclose(fused, online.posterior(expected, weights), atol=1e-6)
+
+
 def test_nothing_available_is_the_prior():
     state = online.init(M, K)
     assert state.log_probs.shape == (M, K) and not state.available.any()

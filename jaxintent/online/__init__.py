@@ -20,9 +20,10 @@ Three rules, each written where it is applied:
 * **Nothing available is the prior.** Before any modality has spoken the pool is an
   empty product, and the posterior is the prior (uniform by default): the IOP's answer.
 
-``update`` and ``posterior`` are pure and jitted, for one state; ``jax.vmap`` them over
-many. ``replay`` runs a recorded stream through them in one ``lax.scan`` (``replay_batch``:
-a batch of episodes, padded to one shape with unavailable events), and
+``update`` and ``posterior`` are pure and jitted, for one state (``step`` is both in one
+call); ``jax.vmap`` them over many. ``replay`` runs a recorded stream through them in one
+``lax.scan`` (``replay_batch``: a batch of episodes, padded to one shape with unavailable
+events), and
 ``events_from_grid`` builds the streams from predictions at common cut times. Learned
 fusion (``reliability.WeightedPoolParams`` or ``DirichletParams``) is an argument,
 ``params=``, of ``posterior`` and ``replay``.
@@ -41,7 +42,7 @@ Array([0.25, 0.75], dtype=float32)
 
 from jaxintent.online._checks import validate_events
 from jaxintent.online._replay import Replay, events_from_grid, replay, replay_batch
-from jaxintent.online._state import Event, State, init, posterior, update
+from jaxintent.online._state import Event, State, init, posterior, step, update
 
 __all__ = ["Event", "Replay", "State", "events_from_grid", "init", "posterior", "replay",
-           "replay_batch", "update", "validate_events"]
+           "replay_batch", "step", "update", "validate_events"]

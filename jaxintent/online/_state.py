@@ -151,3 +151,24 @@ def posterior(state: State, weights: jax.Array | None = None,
       [..., K] fused log-probabilities.
     """
     return _posterior(state, weights, log_prior, params)
+
+
+@jax.jit
+def step(state: State, event: Event, weights: jax.Array | None = None,
+         log_prior: jax.Array | None = None, *,
+         params: WeightedPoolParams | DirichletParams | None = None
+         ) -> tuple[State, jax.Array]:
+    """:func:`update` then :func:`posterior` in one compiled call: ``(new state, [K] fused
+    log-probabilities)``.
+
+    The same numbers as the two calls; for a control loop that updates one state at a
+    time, one dispatch instead of two (16 µs against 19 µs at batch 1 on a 2-core CPU,
+    ``benchmarks/online.py``; most of what is left is returning the new state).
+
+    >>> import jax.numpy as jnp
+    >>> s, p = step(init(2, 2), Event.of(0.1, 1, jnp.log(jnp.array([0.8, 0.2]))))
+    >>> jnp.exp(p).round(3)
+    Array([0.8, 0.2], dtype=float32)
+    """
+    new = _update(state, event)
+    return new, _posterior(new, weights, log_prior, params)
