@@ -39,11 +39,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from ml_collections import config_dict
-from tqdm.auto import tqdm
 
 from jaxintent import intervals, metrics
 from jaxintent.robot import episode as episode_lib
-from jaxintent.robot.backends import make_backend
 from jaxintent.stress._draws import Calibration, Draws, Setting, fuse_observations
 from jaxintent.stress._early_gate import (
     SCHEDULES,
@@ -57,7 +55,7 @@ from jaxintent.stress._early_gate import (
     stream_draws,
 )
 from jaxintent.stress._pool import ObservationPool
-from jaxintent.stress._simulate import Handovers
+from jaxintent.stress._simulate import Handovers, simulate_plans
 from jaxintent.timing import Timings
 
 
@@ -226,19 +224,11 @@ def _simulate(config, handovers: Handovers, plans, chosen, labels, timings: Timi
     """Simulates the chosen plans with the stress test's backend; their outcomes."""
     if not len(chosen):
         return None
-    s, scene, controller = config.stress, handovers.scene, handovers.controller
     selected = jax.tree.map(lambda x: np.asarray(x)[chosen], plans)
-    steps = episode_lib.num_steps(selected, float(scene.model.opt.timestep),
-                                  int(config.robot.step_block))
-    options = {"chunk_size": int(s.chunk_size)} if s.backend == "mujoco" else {}
-    backend = make_backend(s.backend, scene, **options)
-    try:
-        with timings.timed("anticipation_simulate"), tqdm(
-                total=len(chosen), desc=f"early commits ({s.backend})", unit="handover",
-                disable=not progress) as bar:
-            sim = backend.simulate(controller, selected, steps, progress=bar)
-    finally:
-        backend.close()
+    controller = handovers.controller
+    sim, _, _ = simulate_plans(config, handovers.scene, controller, selected, timings,
+                               stage="anticipation_simulate", desc="early commits",
+                               progress=progress)
     return jax.tree.map(np.asarray, episode_lib.outcomes(controller, selected, sim.monitor,
                                                          labels))
 

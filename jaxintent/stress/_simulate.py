@@ -46,7 +46,6 @@ def simulate_acted(config: config_dict.ConfigDict, settings: list[Setting],
         availability after the boundary check; moip: the gesture model.
       timings: ``plan`` and ``simulate_including_compilation`` are recorded here.
     """
-    s = config.stress
     acted = np.zeros(intentions.shape, bool)
     for setting in settings:
         acted[np.flatnonzero(setting.act), setting.asks[setting.act]] = True
@@ -63,24 +62,40 @@ def simulate_acted(config: config_dict.ConfigDict, settings: list[Setting],
             draws.hands[n_idx, a_idx], mask[n_idx, a_idx, planner],
             ik_iterations=int(config.robot.ik_iterations))
         jax.block_until_ready(plans)
+    simulation, devices, threads = simulate_plans(
+        config, scene, controller, plans, timings, stage="simulate_including_compilation",
+        desc="simulating", progress=progress)
+    outcome = jax.tree.map(np.asarray, episode_lib.outcomes(
+        controller, plans, simulation.monitor, draws.labels[n_idx]))
+    pair_id = np.full(intentions.shape, -1)
+    pair_id[n_idx, a_idx] = np.arange(len(pairs))
+    return Handovers(pair_id, outcome, plans, simulation, scene, controller, devices, threads)
+
+
+def simulate_plans(config: config_dict.ConfigDict, scene: Scene,
+                   controller: episode_lib.Controller, plans: episode_lib.HandoverPlan,
+                   timings: Timings, *, stage: str, desc: str, progress: bool
+                   ) -> tuple[Simulation, list[str] | None, int | None]:
+    """Simulates ``plans`` with ``stress.backend`` (timed as ``stage``, a progress bar
+    named ``desc``).
+
+    Returns:
+      ``(simulation, devices, threads)``: MJX's devices, MuJoCo C's rollout threads.
+    """
+    s = config.stress
     steps = episode_lib.num_steps(plans, float(scene.model.opt.timestep),
                                   int(config.robot.step_block))
     options = {"chunk_size": int(s.chunk_size)} if s.backend == "mujoco" else {}
     backend = make_backend(s.backend, scene, **options)
     try:
-        with timings.timed("simulate_including_compilation"), tqdm(
-                total=len(pairs), desc=f"simulating ({s.backend})", unit="handover",
-                disable=not progress) as bar:
+        with timings.timed(stage), tqdm(total=int(np.shape(plans.intention)[0]),
+                                        desc=f"{desc} ({s.backend})", unit="handover",
+                                        disable=not progress) as bar:
             simulation = backend.simulate(controller, plans, steps, progress=bar)
     finally:
         backend.close()
-    outcome = jax.tree.map(np.asarray, episode_lib.outcomes(
-        controller, plans, simulation.monitor, draws.labels[n_idx]))
-    pair_id = np.full(intentions.shape, -1)
-    pair_id[n_idx, a_idx] = np.arange(len(pairs))
-    return Handovers(pair_id, outcome, plans, simulation, scene, controller,
-                     [str(d) for d in getattr(backend, "devices", [])] or None,
-                     getattr(backend, "nthread", None))
+    return (simulation, [str(d) for d in getattr(backend, "devices", [])] or None,
+            getattr(backend, "nthread", None))
 
 
 class GateRow(NamedTuple):

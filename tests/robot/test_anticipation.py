@@ -4,12 +4,11 @@ import json
 
 import numpy as np
 import pytest
-from ml_collections import config_dict
 
 from jaxintent import gesture, stress
-from jaxintent.robot import episode, gate
 from jaxintent.stress import _early_gate as anticipate
 from jaxintent.world import reaching
+from tests.robot.test_stress import _config as stress_config
 
 PER_INTENTION, LEVELS = 3, 2
 FRACTIONS = (0.0, 0.25, 0.5, 0.75, 1.0)
@@ -65,21 +64,10 @@ def pools(world):
 
 
 def _config(world, **stress_fields):
-    c = world.config.copy_and_resolve_references()
-    with c.unlocked():
-        c.robot = episode.default_config()
-        c.gate = gate.default_config()
-        c.stress = stress.default_config()
-    c.stress.pool_per_intention = PER_INTENTION
-    c.stress.noise_levels = config_dict.ConfigDict({"tight": {"end_point_std": 0.02},
-                                                    "loose": {"end_point_std": 0.04}})
-    c.stress.anticipate = True
-    c.stress.anticipation_fractions = FRACTIONS
-    c.stress.anticipation_thresholds = 8
-    c.stress.video_episodes = 0
-    for key, value in stress_fields.items():
-        c.stress[key] = value
-    return c
+    """The stress tests' config (two end-point spreads, small pools), anticipating."""
+    defaults = {"anticipate": True, "anticipation_fractions": FRACTIONS,
+                "anticipation_thresholds": 8, "video_episodes": 0}
+    return stress_config(world, **{**defaults, **stress_fields})
 
 
 def test_the_deadline_schedule_falls_to_the_end_gate_and_commits_come_first():
