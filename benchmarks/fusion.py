@@ -243,6 +243,16 @@ def main():
     rng = np.random.default_rng(0)
     bandwidth = _common.copy_bandwidth(2**30 if args.preset == "full" else 2**28)
     rows = []
+    result = _common.Result(args.out)
+
+    def save(complete: bool, **parts) -> None:
+        # Rewritten after each stage: a run stopped at its limit keeps what it measured.
+        result.save("fusion", {"preset": args.preset, "M": M, "K": K, "subsets": len(subsets),
+                               "copy_bandwidth_bytes_per_s": bandwidth, "rows": rows,
+                               "num_bins": NUM_BINS, "evaluate_chunk": default_chunk(),
+                               "evaluate_numpy_blas_threads": None if threadpool_limits is None
+                               else 1, "complete": complete, **parts})
+
     print(f"device copy bandwidth: {bandwidth / 1e9:.1f} GB/s")
     print(f"{'N':>10} {'implementation':>16} {'jax ex/s':>12} {'numpy ex/s':>12} {'ratio':>7} "
           f"{'GB/s':>8} {'of copy':>8}")
@@ -272,16 +282,13 @@ def main():
                          "fraction_of_copy_bandwidth": achieved / bandwidth})
             print(f"{n:>10} {name:>16} {n / t_jax:>12.3g} {n / t_np:>12.3g} "
                   f"{t_np / t_jax:>7.1f} {achieved / 1e9:>8.1f} {achieved / bandwidth:>8.0%}")
+        save(False)
     sizes = [n for n in EVALUATE_SIZES[args.preset] if args.max_n is None or n <= args.max_n]
     evaluated = evaluate_rows(sizes, subsets, bandwidth, rng)
+    save(False, evaluate_rows=evaluated)
     large = (evaluate_large(LARGE_N, bandwidth)
              if args.preset == "full" and jax.default_backend() != "cpu" else None)
-    _common.write("fusion", {"preset": args.preset, "M": M, "K": K, "subsets": len(subsets),
-                             "copy_bandwidth_bytes_per_s": bandwidth, "rows": rows,
-                             "num_bins": NUM_BINS, "evaluate_chunk": default_chunk(),
-                             "evaluate_rows": evaluated, "evaluate_large": large,
-                             "evaluate_numpy_blas_threads": None if threadpool_limits is None
-                             else 1}, args.out)
+    save(True, evaluate_rows=evaluated, evaluate_large=large)
 
 
 if __name__ == "__main__":

@@ -30,7 +30,6 @@ JAX's compile events), simulation and the rest (transfers).
 from __future__ import annotations
 
 import functools
-import json
 import os
 import sys
 import time
@@ -80,22 +79,6 @@ class CompileClock:
         """Compile seconds since the clock read ``seconds``; ``fallback`` (the call's time
         beyond its own work) if this JAX sent no compile events."""
         return self.seconds - seconds if self.events else max(fallback, 0.0)
-
-
-class Result:
-    """One result file, rewritten at each checkpoint, so that a run stopped at its time
-    limit still leaves what it measured."""
-
-    def __init__(self, out):
-        self.out, self.path = out, None
-
-    def save(self, name: str, payload: dict) -> None:
-        if self.path is None:  # the name never changes once written: rows only grow
-            self.path = _common.write(name, payload, self.out)
-            return
-        record = json.loads(self.path.read_text())
-        record.update(payload)
-        self.path.write_text(json.dumps(record, indent=2, default=float) + "\n")
 
 
 def _tile(plans, batch):
@@ -186,7 +169,7 @@ def main():
                                       "error": _error(e)})
     c_backend.close()
     rollout = {r["batch"]: r["physics_env_steps_per_s"] for r in rows}
-    result = Result(args.out)
+    result = _common.Result(args.out)
 
     def save(done: bool, sweep: dict | None = None) -> None:
         # The peer's most favourable figure: rollout's physics alone (references and

@@ -27,16 +27,16 @@ end), so a run stopped at its time limit still leaves what it measured.
 
 from __future__ import annotations
 
-import json
 import os
 import time
 import traceback
 
+import _common
 import jax
 import jax.numpy as jnp
 import numpy as np
 import torch
-from _common import median_time, parser, write
+from _common import median_time, parser
 
 from jaxintent import speech
 from jaxintent.speech import _train
@@ -188,21 +188,6 @@ class Budget:
 
     def took(self, kind: str, seconds: float) -> None:
         self.last[kind] = seconds
-
-
-class Result:
-    """One result file, rewritten at each checkpoint with the payload so far."""
-
-    def __init__(self, name: str, out):
-        self.name, self.out, self.path = name, out, None
-
-    def save(self, payload: dict) -> None:
-        if self.path is None:
-            self.path = write(self.name, payload, self.out)
-            return
-        record = json.loads(self.path.read_text())
-        record.update(payload)
-        self.path.write_text(json.dumps(record, indent=2, default=float) + "\n")
 
 
 def _error(e: BaseException) -> str:
@@ -474,10 +459,10 @@ def main() -> None:
           f"({torch.get_num_threads()} threads); torch.compile: "
           f"{plan['mode'] if plan['enabled'] else plan['reason']}", flush=True)
     inference, training, failed = [], [], []
-    result = Result("speech", args.out)
+    result = _common.Result(args.out)
 
     def save(complete=False):
-        result.save({
+        result.save("speech", {
             "preset": args.preset, "torch_device": str(device),
             "torch_threads": torch.get_num_threads(), "cpu_count": os.cpu_count(),
             "torch_version": torch.__version__, "torch_settings": settings,
