@@ -20,9 +20,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "replay", help="the fused posterior of one test episode as the reach goes on",
         description="Replay one test episode's time-stamped modality predictions through "
         "the streaming fusion and print (or plot) the posterior at each cut of the reach.")
-    replay.add_argument("--run", type=Path, default=Path("runs/reproduce"),
+    replay.add_argument("--run", type=Path, default=Path("runs/default"),
                         help="a `jaxintent reproduce` output directory (default: "
-                        "runs/reproduce)")
+                        "runs/default, where the default config's run goes)")
     replay.add_argument("--episode", type=int, default=0, help="test episode index (default 0)")
     replay.add_argument("--plot", type=Path, default=None,
                         help="also draw the posterior over time to this image file")
