@@ -141,21 +141,15 @@ def render(reference: Path = REFERENCE) -> str:
 
 def _early_lines(curves) -> list[str]:
     """Accuracy per fraction of the reach, from the default run's early-intention curves."""
+    from jaxintent.report import early_table
+
     fractions = curves["fractions"]
-
-    def cell(x):
-        return "–" if x is None else f"{x:.2f}"
-
     lines = ["**Early intention** (the default run's test episodes, `results.json`'s "
              "`early_intention`): accuracy from what had been observed at each fraction of "
              "the reach; a modality over the episodes where it had spoken (its share at the "
              "reach's onset in brackets), the fusion the streaming posterior over all "
              "episodes, with its 95 % bootstrap interval at 30 % and 50 %.", "",
-             "| | " + " | ".join(f"{100 * f:.0f} %" for f in fractions) + " |",
-             "| --- |" + " ---: |" * len(fractions)]
-    for name, series in curves["by_fraction"].items():
-        lines.append(f"| {name} ({100 * series['available'][0]:.0f} %) | "
-                     + " | ".join(cell(a) for a in series["accuracy"]) + " |")
+             *early_table(curves, align_right=True)]
     fused = curves["by_fraction"]["fused"]
     notes = []
     for target in (0.3, 0.5):

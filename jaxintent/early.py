@@ -62,10 +62,8 @@ class EarlyCurves(NamedTuple):
 
 def fused(stream: Stream, params=None) -> np.ndarray:
     """[E, F, K] the streaming fused posterior at each cut, replayed event by event."""
-    e, f, m, _ = stream.log_probs.shape
-    events = online.events_from_grid(-stream.before_end, stream.log_probs, stream.mask)
-    replay = online.replay_batch(events, m, params=params)
-    return np.asarray(replay.log_probs).reshape(e, f, m, -1)[:, :, -1]
+    return online.replay_grid(-stream.before_end, stream.log_probs, stream.mask,
+                              params=params)
 
 
 @functools.partial(jax.jit, static_argnames="num_bins")

@@ -110,6 +110,17 @@ class Modality(NamedTuple):
     predict_prefix: PrefixFn | None = None
 
 
+def quick_fit(fit: Callable[..., Any]) -> FitFn:
+    """``fit(data, scenario, config, *, key)`` as a :class:`FitFn`: for a fit that uses its
+    key (an SVM's cross-validation split, say) and is quick, so it has no progress to show.
+    """
+    def modality_fit(data, scenario, config, *, key, progress=False):
+        del progress
+        return fit(data, scenario, config, key=key)
+
+    return modality_fit
+
+
 def training_data(modality: Modality, dataset: Dataset) -> Any:
     """The part of ``dataset`` that ``modality`` trains on; ``ValueError`` if it is absent."""
     data = getattr(dataset, modality.train_field, None)
@@ -158,21 +169,8 @@ def check_prefix_predictions(modality: Modality, log_probs, available, shape: tu
                              num_intentions: int) -> tuple[np.ndarray, np.ndarray]:
     """:func:`check_predictions` for ``predict_prefix``: ``(log_probs [E, F, K] float32,
     available [E, F] bool)`` for ``before_end`` of ``shape`` ``(E, F)``."""
-    lp = np.asarray(log_probs, np.float32)
-    ok = np.asarray(available)
-    if lp.shape != (*shape, num_intentions) or ok.shape != shape:
-        raise ValueError(f"{modality.name}.predict_prefix returned log_probs {lp.shape} and "
-                         f"available {ok.shape}; expected {(*shape, num_intentions)} and "
-                         f"{shape}")
-    if ok.dtype != bool:
-        raise ValueError(f"{modality.name}.predict_prefix: available must be bool, got "
-                         f"{ok.dtype}")
-    bad = ok & ~np.isfinite(lp).all(axis=-1)
-    if bad.any():
-        e, f = (int(i) for i in np.argwhere(bad)[0])
-        raise ValueError(f"{modality.name}.predict_prefix: episode {e}, cut {f} is available "
-                         f"but its log-probabilities are not finite: {lp[e, f].tolist()}")
-    return np.where(ok[..., None], lp, np.float32(UNAVAILABLE)), ok
+    return _checked(modality, "predict_prefix", log_probs, available, tuple(shape),
+                    num_intentions, lambda e, f: f"episode {e}, cut {f} is available")
 
 
 def check_predictions(modality: Modality, log_probs, available, num_episodes: int,
@@ -183,18 +181,26 @@ def check_predictions(modality: Modality, log_probs, available, num_episodes: in
     ``UNAVAILABLE``. Raises ``ValueError`` naming the modality for a wrong shape or a
     non-finite entry in an available row.
     """
+    return _checked(modality, "predict_episodes", log_probs, available, (num_episodes,),
+                    num_intentions, lambda e: f"episode {e} is available")
+
+
+def _checked(modality: Modality, function: str, log_probs, available, shape: tuple[int, ...],
+             num_intentions: int, where) -> tuple[np.ndarray, np.ndarray]:
+    """The check of both: shapes ``shape + (K,)`` and ``shape``, bool availability, finite
+    available rows (the first bad one named by ``where(*index)``)."""
     lp = np.asarray(log_probs, np.float32)
     ok = np.asarray(available)
-    if lp.shape != (num_episodes, num_intentions) or ok.shape != (num_episodes,):
-        raise ValueError(f"{modality.name}.predict_episodes returned log_probs {lp.shape} and "
-                         f"available {ok.shape}; expected ({num_episodes}, {num_intentions}) "
-                         f"and ({num_episodes},)")
+    if lp.shape != (*shape, num_intentions) or ok.shape != shape:
+        raise ValueError(f"{modality.name}.{function} returned log_probs {lp.shape} and "
+                         f"available {ok.shape}; expected {(*shape, num_intentions)} and "
+                         f"{shape}")
     if ok.dtype != bool:
-        raise ValueError(f"{modality.name}.predict_episodes: available must be bool, got "
+        raise ValueError(f"{modality.name}.{function}: available must be bool, got "
                          f"{ok.dtype}")
-    bad = ok & ~np.isfinite(lp).all(axis=1)
+    bad = ok & ~np.isfinite(lp).all(axis=-1)
     if bad.any():
-        row = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"{modality.name}.predict_episodes: episode {row} is available but "
-                         f"its log-probabilities are not finite: {lp[row].tolist()}")
-    return np.where(ok[:, None], lp, np.float32(UNAVAILABLE)), ok
+        index = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise ValueError(f"{modality.name}.{function}: {where(*index)} but its "
+                         f"log-probabilities are not finite: {lp[index].tolist()}")
+    return np.where(ok[..., None], lp, np.float32(UNAVAILABLE)), ok

@@ -239,31 +239,40 @@ def _fusion_methods(fusion_methods: dict[str, dict[str, Any]]) -> list[str]:
     return lines
 
 
+def early_table(curves: dict[str, Any], *, align_right: bool = False) -> list[str]:
+    """Markdown rows of the early-intention accuracy per fraction of the reach observed
+    (``results.json``'s ``early_intention``): one row per modality, its share available at
+    the reach's onset in brackets, and the fusion; ``align_right`` right-aligns the numbers
+    (the README's table)."""
+    fractions = curves["fractions"]
+    separator = " ---: |" if align_right else "---|"
+    lines = ["| | " + " | ".join(f"{100 * f:.0f} %" for f in fractions) + " |",
+             ("| --- |" if align_right else "|---|") + separator * len(fractions)]
+    for name, series in curves["by_fraction"].items():
+        lines.append(f"| {name} ({100 * series['available'][0]:.0f} %) | "
+                     + " | ".join(_cell(a) for a in series["accuracy"]) + " |")
+    return lines
+
+
+def _cell(x) -> str:
+    return "–" if x is None else f"{x:.2f}"
+
+
 def _early(curves) -> list[str]:
-    """The early-intention table: accuracy per fraction of the reach observed."""
+    """The early-intention section: accuracy per fraction of the reach observed."""
     if curves is None:
         return []
     d = curves.to_json()
-
-    def cell(x):
-        return "–" if x is None else f"{x:.2f}"
-
     fractions = d["fractions"]
     lines = ["## Early intention: while the person is still reaching", "",
              "Accuracy from what had been observed at each fraction of the reach (test "
              "episodes; a modality over the episodes where it had spoken, its share in "
              "brackets at the reach's onset; the fusion is the streaming posterior over "
              "all episodes). Timeline: every stream ends with the reach; gaze and speech "
-             "began before it.", "",
-             "| | " + " | ".join(f"{100 * f:.0f} %" for f in fractions) + " |",
-             "|---|" + "---|" * len(fractions)]
-    for name, series in d["by_fraction"].items():
-        share = series["available"][0]
-        lines.append(f"| {name} ({100 * share:.0f} %) | "
-                     + " | ".join(cell(a) for a in series["accuracy"]) + " |")
+             "began before it.", "", *early_table(d)]
     phase = d["phase"]["mean_abs_error"]
     lines += ["", "Gesture phase estimate, mean absolute error against the simulator's "
-              "true phase: " + ", ".join(f"{100 * f:.0f} %: {cell(e)}"
+              "true phase: " + ", ".join(f"{100 * f:.0f} %: {_cell(e)}"
                                         for f, e in zip(fractions, phase, strict=True)
                                         if e is not None) + ".", ""]
     return lines

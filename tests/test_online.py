@@ -64,6 +64,27 @@ def test_replay_is_fuse_of_the_beliefs_so_far_batched_and_not():
                                                    jnp.asarray(mask[-1])), atol=1e-5)
 
 
+def test_replay_grid_is_the_posterior_after_each_cut():
+    rng = np.random.default_rng(7)
+    times, lp, ok = random_grid(rng, e=4, f=5)            # tied cut times included
+    grid = online.replay_grid(times, lp, ok)
+    assert grid.shape == (4, 5, K)
+    replay = online.replay_batch(online.events_from_grid(times, lp, ok), M)
+    np.testing.assert_array_equal(grid, np.asarray(replay.log_probs)[:, M - 1::M])
+    # After cut f: each modality's latest available prediction up to f, fused.
+    for e in range(4):
+        for f in range(5):
+            seen = ok[e, :f + 1]
+            last = np.where(seen.any(0), seen.shape[0] - 1 - np.argmax(seen[::-1], 0), 0)
+            rows = lp[e, last, np.arange(M)]
+            assert_close(grid[e, f], ji.fuse(jnp.asarray(rows), jnp.asarray(seen.any(0))),
+                         atol=1e-5)
+    with pytest.raises(ValueError, match=r"times: cut times must not fall along F; "
+                                         r"episode 1: 0.75 at cut 2, then 0.25"):
+        online.replay_grid(np.array([[0.0, 0.25, 0.5, 0.75], [0.0, 0.5, 0.75, 0.25]],
+                                    np.float32), lp[:2, :4], ok[:2, :4])
+
+
 def test_update_replays_like_replay():
     rng = np.random.default_rng(1)
     stream = one(online.events_from_grid(*random_grid(rng, e=1, f=5)), 0)

@@ -35,7 +35,7 @@ from jaxintent.gaze._classifier import (
     save,
 )
 from jaxintent.gaze._features import features, mean_ray, prefix_features, ray_distances
-from jaxintent.modality import Modality
+from jaxintent.modality import Modality, quick_fit
 from jaxintent.svm import SVMParams, predict_log_proba
 
 __all__ = ["MODALITY", "SVMParams", "default_config", "features", "fit", "load", "mean_ray",
@@ -43,14 +43,7 @@ __all__ = ["MODALITY", "SVMParams", "default_config", "features", "fit", "load",
            "ray_distances", "save"]
 
 
-def _fit_modality(data, scenario, config, *, key, progress=False) -> SVMParams:
-    """:func:`fit` called as every modality is: the key draws the SVM's cross-validation
-    split; the fit is quick, so there is no progress to show."""
-    del progress
-    return fit(data, scenario, config, key=key)
-
-
 MODALITY = Modality(name="gaze", train_field="gaze", episode_field="gaze",
-                    default_config=default_config, fit=_fit_modality,
+                    default_config=default_config, fit=quick_fit(fit),
                     predict_episodes=predict_episodes, save=save, load=load,
                     predict_prefix=predict_prefix)

@@ -238,14 +238,7 @@ def predict_episodes(params: MoIPParams, episodes: Episodes, scenario: Scenario,
       ValueError: if the scenario's K differs from the mixture's, the number of
         trajectories differs from the number of episodes, or a trajectory is not [T, 3].
     """
-    k = params.log_prior.shape[0]
-    if scenario.num_intentions != k:
-        raise ValueError(f"the gesture model knows {k} intentions, the scenario "
-                         f"{scenario.num_intentions}")
-    trajectories = episodes.gesture.human
-    if len(trajectories) != len(episodes.labels):
-        raise ValueError(f"episodes.gesture holds {len(trajectories)} trajectories for "
-                         f"{len(episodes.labels)} episodes")
+    trajectories = episode_trajectories(params, episodes, scenario)
     ends = np.zeros((len(trajectories), HUMAN_DOFS))
     available = np.zeros(len(trajectories), bool)
     for i, x in enumerate(trajectories):
@@ -259,6 +252,24 @@ def predict_episodes(params: MoIPParams, episodes: Episodes, scenario: Scenario,
         params, jnp.asarray(ends, params.mean.dtype))
     mask = jnp.asarray(available)
     return jnp.where(mask[:, None], log_probs, UNAVAILABLE), mask
+
+
+def episode_trajectories(params: MoIPParams, episodes: Episodes, scenario: Scenario):
+    """``episodes.gesture.human``, checked against the mixture and the episodes.
+
+    Raises:
+      ValueError: if the scenario's K differs from the mixture's, or the number of
+        trajectories from the number of episodes.
+    """
+    k = params.log_prior.shape[0]
+    if scenario.num_intentions != k:
+        raise ValueError(f"the gesture model knows {k} intentions, the scenario "
+                         f"{scenario.num_intentions}")
+    trajectories = episodes.gesture.human
+    if len(trajectories) != len(episodes.labels):
+        raise ValueError(f"episodes.gesture holds {len(trajectories)} trajectories for "
+                         f"{len(episodes.labels)} episodes")
+    return trajectories
 
 
 @jax.jit

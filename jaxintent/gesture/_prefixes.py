@@ -16,7 +16,12 @@ import numpy as np
 
 from jaxintent.data.types import Episodes
 from jaxintent.gesture._config import _check_config
-from jaxintent.gesture._interaction import HUMAN_DOFS, MoIPParams, predict_episodes
+from jaxintent.gesture._interaction import (
+    HUMAN_DOFS,
+    MoIPParams,
+    episode_trajectories,
+    predict_episodes,
+)
 from jaxintent.gesture._partial import PrefixPosterior, _posterior_batch, duration_grid
 from jaxintent.modality import UNAVAILABLE, check_before_end, observed_samples
 from jaxintent.scenario import Scenario
@@ -182,14 +187,7 @@ def predict_prefix(params: MoIPParams, episodes: Episodes, scenario: Scenario, c
         trajectories differs from the number of episodes, a trajectory is not [T, 3], or
         ``before_end`` is not [E, F] of non-negative seconds.
     """
-    k = params.log_prior.shape[0]
-    if scenario.num_intentions != k:
-        raise ValueError(f"the gesture model knows {k} intentions, the scenario "
-                         f"{scenario.num_intentions}")
-    trajectories = episodes.gesture.human
-    if len(trajectories) != len(episodes.labels):
-        raise ValueError(f"episodes.gesture holds {len(trajectories)} trajectories for "
-                         f"{len(episodes.labels)} episodes")
+    trajectories = episode_trajectories(params, episodes, scenario)
     predictions = predict_prefixes(params, trajectories, before_end, config,
                                    episodes.gesture.sample_rate,
                                    name="episodes.gesture.human",

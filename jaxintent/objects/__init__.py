@@ -13,7 +13,7 @@ every cut.
 :data:`MODALITY` is the scene-object classifier as a :class:`jaxintent.modality.Modality`.
 """
 
-from jaxintent.modality import Modality
+from jaxintent.modality import Modality, quick_fit
 from jaxintent.objects._classifier import (
     default_config,
     fit,
@@ -29,14 +29,7 @@ __all__ = ["MODALITY", "SVMParams", "area_distances", "default_config", "feature
            "load", "predict_episodes", "predict_log_proba", "predict_prefix", "save"]
 
 
-def _fit_modality(data, scenario, config, *, key, progress=False) -> SVMParams:
-    """:func:`fit` called as every modality is: the key draws the SVM's cross-validation
-    split; the fit is quick, so there is no progress to show."""
-    del progress
-    return fit(data, scenario, config, key=key)
-
-
 MODALITY = Modality(name="objects", train_field="objects", episode_field="objects",
-                    default_config=default_config, fit=_fit_modality,
+                    default_config=default_config, fit=quick_fit(fit),
                     predict_episodes=predict_episodes, save=save, load=load,
                     predict_prefix=predict_prefix)

@@ -24,7 +24,8 @@ Three rules, each written where it is applied:
 call); ``jax.vmap`` them over many. ``replay`` runs a recorded stream through them in one
 ``lax.scan`` (``replay_batch``: a batch of episodes, padded to one shape with unavailable
 events), and
-``events_from_grid`` builds the streams from predictions at common cut times. Learned
+``events_from_grid`` builds the streams from predictions at common cut times
+(``replay_grid``: both, and the posterior after each cut). Learned
 fusion (``reliability.WeightedPoolParams`` or ``DirichletParams``) is an argument,
 ``params=``, of ``posterior`` and ``replay``.
 
@@ -41,8 +42,14 @@ Array([0.25, 0.75], dtype=float32)
 """
 
 from jaxintent.online._checks import validate_events
-from jaxintent.online._replay import Replay, events_from_grid, replay, replay_batch
+from jaxintent.online._replay import (
+    Replay,
+    events_from_grid,
+    replay,
+    replay_batch,
+    replay_grid,
+)
 from jaxintent.online._state import Event, State, init, posterior, step, update
 
 __all__ = ["Event", "Replay", "State", "events_from_grid", "init", "posterior", "replay",
-           "replay_batch", "step", "update", "validate_events"]
+           "replay_batch", "replay_grid", "step", "update", "validate_events"]

@@ -108,6 +108,37 @@ def replay_batch(events: Event, num_modalities: int, *, weights=None, log_prior=
     return _replay_batch(events, weights, log_prior, params, num_modalities=num_modalities)
 
 
+def replay_grid(times, log_probs, available, *, weights=None, log_prior=None, params=None
+                ) -> np.ndarray:
+    """The streaming posterior at each of F common cuts: ``events_from_grid`` replayed
+    with ``replay_batch``, read after each cut's M events.
+
+    Args:
+      times: [E, F] cut times, seconds, non-decreasing along F (then each cut's events
+        stay together and in grid order under the stable sort by time).
+      log_probs: [E, F, M, K]; available: [E, F, M] bool; the fusion arguments as for
+        ``replay``.
+
+    Returns:
+      [E, F, K] fused log-probabilities (numpy).
+
+    Raises:
+      ValueError: for cut times that fall along F, naming the first episode and cut, and
+        for anything ``events_from_grid`` or ``replay_batch`` refuses.
+    """
+    t = np.asarray(times)
+    falls = np.diff(t, axis=-1) < 0
+    if falls.any():
+        e, f = (int(i) for i in np.argwhere(falls)[0])
+        raise ValueError(f"times: cut times must not fall along F; episode {e}: {t[e, f]} "
+                         f"at cut {f}, then {t[e, f + 1]}")
+    lp = np.asarray(log_probs)
+    e, f, m, _ = lp.shape
+    replay = replay_batch(events_from_grid(t, lp, available), m, weights=weights,
+                          log_prior=log_prior, params=params)
+    return np.asarray(replay.log_probs).reshape(e, f, m, -1)[:, :, -1]
+
+
 def events_from_grid(times, log_probs, available) -> Event:
     """Events from per-modality predictions made at F common cut times (host side).
 

@@ -40,7 +40,7 @@ import jax.numpy as jnp
 import numpy as np
 from ml_collections import config_dict
 
-from jaxintent import intervals, metrics
+from jaxintent import intervals, metrics, online
 from jaxintent.robot import episode as episode_lib
 from jaxintent.stress._draws import Calibration, Draws, Setting, fuse_observations
 from jaxintent.stress._early_gate import (
@@ -50,7 +50,6 @@ from jaxintent.stress._early_gate import (
     _baseline,
     calibrate,
     first_commit,
-    fused_stream,
     schedule,
     stream_draws,
 )
@@ -187,7 +186,7 @@ def _choose(config, pool, draws, calibration: Calibration, deployed: Setting, pa
     s, g = config.stress, config.gate
     fractions = np.asarray(s.anticipation_fractions, np.float64)
     stream = stream_draws(pool, draws, fractions)
-    fused = fused_stream(stream, params)
+    fused = online.replay_grid(stream.times, stream.log_probs, stream.mask, params=params)
     confidence = np.asarray(metrics.confidence(jnp.asarray(fused), deployed.measure))
     base = _baseline(fuse_observations(calibration.log_probs, calibration.mask, config,
                                        params), float(deployed.threshold), deployed.measure)
@@ -205,7 +204,7 @@ def _test(config, pool, draws, deployed: Setting, intentions, handovers: Handove
     """The test episodes' streams and what the wait-for-the-end gate did with them."""
     fractions = np.asarray(config.stress.anticipation_fractions, np.float64)
     stream = stream_draws(pool, draws, fractions)
-    fused = fused_stream(stream, params)
+    fused = online.replay_grid(stream.times, stream.log_probs, stream.mask, params=params)
     n = len(draws.labels)
     base = _Baseline(deployed.act, deployed.asks,
                      np.where(deployed.act, intentions[np.arange(n), deployed.asks], -1))

@@ -13,7 +13,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxintent import online
 from jaxintent.pipeline import registry
 from jaxintent.stress._draws import Draws
 from jaxintent.stress._pool import ObservationPool
@@ -53,15 +52,6 @@ def stream_draws(pool: ObservationPool, draws: Draws, fractions) -> StreamDraws:
     duration = st.reach_duration[index]
     times = np.asarray(fractions, np.float64)[None, :] * duration[:, None]
     return StreamDraws(log_probs, mask, ends, draws.hands[:, 0], times, duration)
-
-
-def fused_stream(stream: StreamDraws, params=None) -> np.ndarray:
-    """[N, F, K] the fused posterior at each cut, replayed event by event."""
-    n, f, m, _ = stream.log_probs.shape
-    events = online.events_from_grid(stream.times, stream.log_probs, stream.mask)
-    replay = online.replay_batch(events, m, params=params)
-    # After each cut's M events (sorted by time, modality order within a time).
-    return np.asarray(replay.log_probs).reshape(n, f, m, -1)[:, :, -1]
 
 
 def schedule(kind: str, tau0: float, tau_end: float, fractions) -> np.ndarray:

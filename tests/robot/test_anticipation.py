@@ -5,62 +5,19 @@ import json
 import numpy as np
 import pytest
 
-from jaxintent import gesture, stress
+from jaxintent import stress
 from jaxintent.stress import _early_gate as anticipate
-from jaxintent.world import reaching
+from tests.robot.test_stress import LEVELS, _pool
 from tests.robot.test_stress import _config as stress_config
 
-PER_INTENTION, LEVELS = 3, 2
 FRACTIONS = (0.0, 0.25, 0.5, 0.75, 1.0)
-
-
-def _pool(world, rng):
-    """Real gesture predictions (batch and from partial reaches) on simulated reaches, and
-    a synthetic second modality, heard from the start, that names the true intention 70 %
-    of the time."""
-    k = world.scenario.num_intentions
-    parts = []
-    for level, spread in enumerate((0.02, 0.04)):
-        labels = np.repeat(np.arange(k), PER_INTENTION)
-        config = world.config.world.gesture.copy_and_resolve_references()
-        config.end_point_std = spread
-        reaches = reaching.generate_reaches(world.scenario, config, labels, rng)
-        n, f = len(labels), len(FRACTIONS)
-        duration = np.array([(len(h) - 1) / reaches.sample_rate for h in reaches.human])
-        cuts = (1 - np.asarray(FRACTIONS))[None] * duration[:, None]
-        prefix = gesture.predict_prefixes(world.moip, reaches.human, cuts,
-                                          world.config.gesture, reaches.sample_rate)
-        batch = np.stack([np.asarray(gesture.predict_log_proba(world.moip, h))
-                          for h in reaches.human])
-        named = np.where(rng.random(n) < 0.7, labels, rng.integers(k, size=n))
-        other = np.log(np.full((n, k), 0.02 / (k - 1)))
-        other[np.arange(n), named] = np.log(0.98)
-        log_probs = np.zeros((n, 4, k), np.float32)
-        log_probs[:, 1], log_probs[:, 0] = batch, other
-        mask = np.zeros((n, 4), bool)
-        mask[:, :2] = True
-        stream_lp = np.zeros((n, f, 4, k), np.float32)
-        stream_lp[:, :, 0] = other[:, None]
-        stream_lp[:, :, 1] = prefix.log_probs
-        stream_lp[:, -1, 1] = batch                      # the reach's end: the batch rows
-        stream_mask = np.zeros((n, f, 4), bool)
-        stream_mask[:, :, 0] = True
-        stream_mask[:, :, 1] = prefix.available
-        ends = np.stack([h[-1] for h in reaches.human])
-        stream_ends = np.where(prefix.available[..., None], prefix.end_point, np.nan)
-        stream_ends[:, -1] = ends
-        hands = np.stack([reaching.handover_point(world.scenario, config, e) for e in ends])
-        parts.append(stress.ObservationPool(
-            log_probs, mask, labels, np.full(n, level), ends, hands,
-            stress.StreamPool(stream_lp, stream_mask, stream_ends, duration)))
-    return stress.concatenate(parts)
 
 
 @pytest.fixture(scope="module")
 def pools(world):
-    return {"test": _pool(world, np.random.default_rng(15)),
-            "calibration": _pool(world, np.random.default_rng(16)),
-            "other_test": _pool(world, np.random.default_rng(17))}
+    return {"test": _pool(world, np.random.default_rng(15), FRACTIONS),
+            "calibration": _pool(world, np.random.default_rng(16), FRACTIONS),
+            "other_test": _pool(world, np.random.default_rng(17), FRACTIONS)}
 
 
 def _config(world, **stress_fields):

@@ -8,7 +8,7 @@ import pytest
 from ml_collections import config_dict
 
 from jaxintent import cli, reliability, stress
-from jaxintent.gesture import predict_log_proba
+from jaxintent.gesture import predict_log_proba, predict_prefixes
 from jaxintent.pipeline.registry import MODALITIES
 from jaxintent.robot import episode, gate
 from jaxintent.stress import ObservationPool, checked_observations, draw_episodes
@@ -36,7 +36,11 @@ def _calibration(pool, config, count, seed):
     return stress.Calibration(lp, mask, draws.labels)
 
 
-def _pool(world, rng):
+def _pool(world, rng, fractions=None):
+    """Real gesture predictions on simulated reaches (two end-point spreads) and a
+    synthetic second modality that names the true intention 70 % of the time; with
+    ``fractions``, also their streams at those fractions of the reach (the gesture model on
+    the partial reach, the synthetic modality heard from the start)."""
     k = world.scenario.num_intentions
     parts = []
     for level, spread in enumerate((0.02, 0.04)):
@@ -54,9 +58,31 @@ def _pool(world, rng):
         mask[:, :2] = True
         ends = np.stack([h[-1] for h in reaches.human])
         hands = np.stack([reaching.handover_point(world.scenario, config, e) for e in ends])
+        stream = None if fractions is None else _stream(world, reaches, fractions, log_probs,
+                                                        ends)
         parts.append(ObservationPool(log_probs, mask, labels, np.full(len(labels), level),
-                                     ends, hands))
+                                     ends, hands, stream))
     return stress.concatenate(parts)
+
+
+def _stream(world, reaches, fractions, log_probs, ends):
+    """The pool's streams: gesture from the partial reach (the batch rows at its end), the
+    synthetic modality the same at every cut."""
+    n, f = len(reaches.human), len(fractions)
+    duration = np.array([(len(h) - 1) / reaches.sample_rate for h in reaches.human])
+    cuts = (1 - np.asarray(fractions))[None] * duration[:, None]
+    prefix = predict_prefixes(world.moip, reaches.human, cuts, world.config.gesture,
+                              reaches.sample_rate)
+    stream_lp = np.zeros((n, f, *log_probs.shape[1:]), np.float32)
+    stream_lp[:, :, 0] = log_probs[:, None, 0]
+    stream_lp[:, :, 1] = prefix.log_probs
+    stream_lp[:, -1, 1] = log_probs[:, 1]
+    stream_mask = np.zeros((n, f, log_probs.shape[1]), bool)
+    stream_mask[:, :, 0] = True
+    stream_mask[:, :, 1] = prefix.available
+    stream_ends = np.where(prefix.available[..., None], prefix.end_point, np.nan)
+    stream_ends[:, -1] = ends
+    return stress.StreamPool(stream_lp, stream_mask, stream_ends, duration)
 
 
 def _config(world, **stress_fields):
