@@ -438,6 +438,31 @@ def bench_torch_training(name, variables, device, batch, repeat, *, compile_mode
     return median_time(lambda: step(loss_fn), repeat=repeat), info
 
 
+def _compile_rows(label, stage, rows, measure, best, rate, budget, plan, save) -> None:
+    """The torch.compile measurement of each row of one stage, within the run's budget:
+    ``measure(row)`` fills the row's compiled figures and returns the compile seconds; an
+    error is recorded in the row and the others go on; the JSON is rewritten after each."""
+    for r in rows:
+        refusal = budget.refusal(stage)
+        if refusal:
+            r["torch_compiled"] = {"status": "skipped", "reason": refusal}
+            print(f"{r['model']} batch {r['batch']}: torch.compile {refusal}", flush=True)
+            continue
+        t0 = time.perf_counter()
+        try:
+            budget.took(stage, measure(r))
+        except Exception as e:  # noqa: BLE001
+            budget.took(stage, time.perf_counter() - t0)
+            r["torch_compiled"] = {"status": "error", "mode": plan["mode"], "error": _error(e)}
+        best(r)
+        c = r["torch_compiled"]
+        print(f"{label} {r['model']:15s} batch {r['batch']:5d}: torch compiled "
+              + (f"{rate(r)} (compile {c['compile_s']:.0f} s); jax / best torch "
+                 f"{r['ratio_vs_best_torch']:.2f}" if c["status"] == "measured"
+                 else c.get("reason") or c["error"][:200]), flush=True)
+        save()
+
+
 def main() -> None:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--compile", choices=("auto", "on", "off"), default="auto",
@@ -527,54 +552,28 @@ def main() -> None:
                   f"torch eager {1000 * t_torch:8.1f} ms/step", flush=True)
     save()
     if plan["enabled"]:
-        for r in (r for r in inference if r["batch"] in plan["batches"]):
-            refusal = budget.refusal("inference")
-            if refusal:
-                r["torch_compiled"] = {"status": "skipped", "reason": refusal}
-                print(f"{r['model']} batch {r['batch']}: torch.compile {refusal}", flush=True)
-                continue
-            t0 = time.perf_counter()
-            try:
-                bench_compiled_inference(r, models[r["model"]][1], device, preset["repeat"],
-                                         ceiling, plan["mode"])
-                budget.took("inference", r["torch_compiled"]["compile_s"])
-            except Exception as e:  # noqa: BLE001
-                budget.took("inference", time.perf_counter() - t0)
-                r["torch_compiled"] = {"status": "error", "mode": plan["mode"],
-                                       "error": _error(e)}
-            _best_inference(r)
-            c = r["torch_compiled"]
-            print(f"infer {r['model']:15s} batch {r['batch']:5d}: torch compiled "
-                  + (f"{r['torch_compiled_clips_per_s']:10.0f} clips/s (compile "
-                     f"{c['compile_s']:.0f} s); jax / best torch "
-                     f"{r['ratio_vs_best_torch']:.2f}" if c["status"] == "measured"
-                     else c.get("reason") or c["error"][:200]), flush=True)
-            save()
-        for r in (r for r in training if r["batch"] in plan["train_batches"]):
-            refusal = budget.refusal("training")
-            if refusal:
-                r["torch_compiled"] = {"status": "skipped", "reason": refusal}
-                print(f"{r['model']} batch {r['batch']}: torch.compile {refusal}", flush=True)
-                continue
-            t0 = time.perf_counter()
-            try:
-                t, info = bench_torch_training(r["model"], models[r["model"]][0], device,
-                                               r["batch"], preset["repeat"],
-                                               compile_mode=plan["mode"])
-                r.update(torch_compiled_step_s=t, torch_compiled=info)
-                budget.took("training", info["compile_s"])
-            except Exception as e:  # noqa: BLE001
-                budget.took("training", time.perf_counter() - t0)
-                r["torch_compiled"] = {"status": "error", "mode": plan["mode"],
-                                       "error": _error(e)}
-            _best_training(r)
-            c = r["torch_compiled"]
-            print(f"train {r['model']:15s} batch {r['batch']:5d}: torch compiled "
-                  + (f"{1000 * r['torch_compiled_step_s']:8.1f} ms/step (compile "
-                     f"{c['compile_s']:.0f} s); jax / best torch "
-                     f"{r['ratio_vs_best_torch']:.2f}" if c["status"] == "measured"
-                     else c.get("reason") or c["error"][:200]), flush=True)
-            save()
+        def compiled_inference(r):
+            bench_compiled_inference(r, models[r["model"]][1], device, preset["repeat"],
+                                     ceiling, plan["mode"])
+            return r["torch_compiled"]["compile_s"]
+
+        def compiled_training(r):
+            t, info = bench_torch_training(r["model"], models[r["model"]][0], device,
+                                           r["batch"], preset["repeat"],
+                                           compile_mode=plan["mode"])
+            r.update(torch_compiled_step_s=t, torch_compiled=info)
+            return info["compile_s"]
+
+        _compile_rows("infer", "inference",
+                      [r for r in inference if r["batch"] in plan["batches"]],
+                      compiled_inference, _best_inference,
+                      lambda r: f"{r['torch_compiled_clips_per_s']:10.0f} clips/s",
+                      budget, plan, save)
+        _compile_rows("train", "training",
+                      [r for r in training if r["batch"] in plan["train_batches"]],
+                      compiled_training, _best_training,
+                      lambda r: f"{1000 * r['torch_compiled_step_s']:8.1f} ms/step",
+                      budget, plan, save)
     save(complete=True)
     print(f"speech: {len(inference)} inference and {len(training)} training rows, "
           f"{len(failed)} failed, in {budget.elapsed():.0f} s")
