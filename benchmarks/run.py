@@ -23,7 +23,7 @@ from pathlib import Path
 import _common
 
 HERE = Path(__file__).resolve().parent
-SCRIPTS = ("fusion", "online", "svm", "gesture", "speech", "robot")
+SCRIPTS = ("fusion", "online", "svm", "gesture", "speech", "robot", "distributed")
 
 
 def main():

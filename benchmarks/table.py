@@ -36,7 +36,7 @@ END = "<!-- performance table: end -->"
 COMMAND = "python benchmarks/table.py --write-readme"
 # Table order; a benchmark not named here is left out (there is no builder for it).
 ORDER = ("fusion", "online", "svm", "gesture", "speech", "speech-training", "robot",
-         "robot-handovers")
+         "robot-handovers", "distributed")
 # What a field held in the wrong shape raises while a row is built.
 MALFORMED = (TypeError, ValueError, IndexError, ZeroDivisionError, AttributeError)
 
@@ -353,9 +353,30 @@ def _robot_handovers(record: dict) -> list[Row]:
                 f"({_rate(record['env_steps_per_s'], 'env-steps')} simulating)")]
 
 
+def _distributed(record: dict) -> list[Row]:
+    rows = {(r["processes"], r["devices_per_process"]): r for r in record["rows"]
+            if "failed" not in r}
+    base = rows[(1, 1)]
+    out = []
+    for (p, d), r in sorted(rows.items()):
+        if (p, d) == (1, 1):
+            continue
+        layout = f"{p} process{'es' if p > 1 else ''} × {d} device{'s' if d > 1 else ''}"
+        h, s = r["handovers"], r["subsets"]
+        out += [Row("distributed", f"MJX handovers, B={h['batch']:,}, {layout}",
+                    _rate(h["env_steps_per_s"], "env-steps"), "1 process × 1 device",
+                    _rate(base["handovers"]["env_steps_per_s"], "env-steps"),
+                    _ratio(h["speedup"])),
+                Row("distributed", f"`evaluate_subsets_sharded`, N={_count(s['examples'])}, "
+                    f"{layout}", _rate(s["examples_per_s"], "ex"), "1 process × 1 device",
+                    _rate(base["subsets"]["examples_per_s"], "ex"), _ratio(s["speedup"]))]
+    return out
+
+
 HEADLINES: dict[str, Callable[[dict], list[Row]]] = {
     "fusion": _fusion, "online": _online, "svm": _svm, "gesture": _gesture, "speech": _speech,
-    "speech-training": _speech_training, "robot": _robot, "robot-handovers": _robot_handovers}
+    "speech-training": _speech_training, "robot": _robot, "robot-handovers": _robot_handovers,
+    "distributed": _distributed}
 
 
 # --- per benchmark: scaling ------------------------------------------------------------

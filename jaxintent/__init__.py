@@ -12,7 +12,11 @@ use, so that ``import jaxintent.fusion`` does not import every modality.
 __version__ = "0.1.0"
 
 from jaxintent import metrics, online, reliability
-from jaxintent._evaluate_subsets import SubsetSummary, evaluate_subsets
+from jaxintent._evaluate_subsets import (
+    SubsetSummary,
+    evaluate_subsets,
+    evaluate_subsets_sharded,
+)
 from jaxintent.fusion import (
     LOG_PROBABILITY_FLOOR,
     PROBABILITY_FLOOR,
@@ -26,9 +30,9 @@ from jaxintent.validation import validate_distribution, validate_labels, validat
 
 __all__ = [
     "LOG_PROBABILITY_FLOOR", "MODALITIES", "PROBABILITY_FLOOR", "UNAVAILABLE", "Intention",
-    "Modality", "Scenario", "SubsetSummary", "evaluate_subsets", "fuse", "fuse_subsets",
-    "metrics", "online", "reliability", "subset_masks", "validate_distribution",
-    "validate_labels", "validate_weights",
+    "Modality", "Scenario", "SubsetSummary", "evaluate_subsets", "evaluate_subsets_sharded",
+    "fuse", "fuse_subsets", "metrics", "online", "reliability", "subset_masks",
+    "validate_distribution", "validate_labels", "validate_weights",
 ]
 
 

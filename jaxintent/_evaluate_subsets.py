@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from jaxintent import metrics
+from jaxintent import distributed, metrics
 from jaxintent.fusion import _subset_mask_array, fuse, fuse_subsets
 
 NUM_BINS = 15  # as metrics.ece
@@ -258,8 +258,10 @@ def evaluate_subsets(log_probs: jax.Array, labels: jax.Array, mask: jax.Array | 
     return _summarise(total, conf, hit)
 
 
-def _accumulate(log_probs, labels, mask, weights, c, per_example, num_bins, implementation):
-    """The scan over chunks of ``c`` rows: ``(_Sums, [S, N] or None, [S, N] or None)``."""
+def _accumulate(log_probs, labels, mask, weights, c, per_example, num_bins, implementation,
+                rows=None):
+    """The scan over chunks of ``c`` rows: ``(_Sums, [S, N] or None, [S, N] or None)``;
+    ``rows`` [N] bool, if given, leaves out the rows where it is False (padding)."""
     n, m, _ = log_probs.shape
     s, q = 2**m - 1, len(_QUANTITIES)
     dtype = jnp.result_type(log_probs.dtype, jnp.float32)
@@ -274,6 +276,8 @@ def _accumulate(log_probs, labels, mask, weights, c, per_example, num_bins, impl
         # The last step's slice is clamped to end at N; its rows before i·c were counted.
         start = jnp.minimum(i * c, n - c)
         valid = start + jnp.arange(c) >= i * c
+        if rows is not None:
+            valid = valid & lax.dynamic_slice_in_dim(rows, start, c)
         lp = lax.dynamic_slice_in_dim(log_probs, start, c)
         mk = None if mask is None else lax.dynamic_slice_in_dim(mask, start, c)
         y = lax.dynamic_slice_in_dim(labels, start, c)
@@ -306,3 +310,75 @@ def _summarise(total: _Sums, conf, hit) -> SubsetSummary:
         score_difference_mean=sd_mean, score_difference_var=total.m2[3] / count, ece=ece,
         bin_count=total.bin_count, bin_confidence_sum=total.bin_confidence * bin_count,
         bin_correct_sum=total.bin_correct, max_probability=conf, correct=hit)
+
+
+def evaluate_subsets_sharded(log_probs: jax.Array, labels: jax.Array,
+                             mask: jax.Array | None = None, weights: jax.Array | None = None,
+                             *, mesh: jax.sharding.Mesh, count: int | None = None,
+                             chunk: int | None = None, per_example: bool = True,
+                             num_bins: int = NUM_BINS, implementation: str | None = None
+                             ) -> SubsetSummary:
+    """:func:`evaluate_subsets` with the examples sharded over every device of ``mesh``,
+    which may span processes (``jaxintent.distributed``).
+
+    Each device accumulates its own rows chunk by chunk, exactly as
+    :func:`evaluate_subsets`; the devices' statistics (a few kB) are then gathered across
+    the mesh and merged in device order, so the only traffic between devices, and
+    between processes, is those statistics. The result equals :func:`evaluate_subsets`
+    on the same rows to float32 rounding (the merge order differs).
+
+    Args:
+      log_probs, labels, mask, weights: as :func:`evaluate_subsets`, with N a multiple of
+        the mesh's size: host arrays, or global arrays sharded along N over the mesh's
+        (first) axis, e.g. from ``jaxintent.distributed.shard_rows``; ``weights`` is
+        replicated.
+      mesh: a one-axis mesh (its axis is the examples').
+      count: the examples that count: rows ``≥ count`` are padding (default: all N).
+      chunk, per_example, num_bins, implementation: as :func:`evaluate_subsets`.
+
+    Returns:
+      A ``SubsetSummary``; its per-example outputs are global [S, N] arrays sharded along
+      N (rows ≥ ``count`` are padding; ``jaxintent.distributed.gather`` brings them to
+      the host).
+    """
+    (axis,) = mesh.axis_names
+    devices = mesh.devices.size
+    n = log_probs.shape[0]
+    count = n if count is None else int(count)
+    if n % devices or not 0 < count <= n:
+        raise ValueError(f"log_probs: N = {n} rows must be a multiple of the mesh's "
+                         f"{devices} devices and hold count = {count} ≥ 1 examples")
+    _check_shapes(log_probs, labels, mask, weights, chunk)
+    if chunk is None:
+        chunk = DEFAULT_CHUNK.get(jax.default_backend(), DEFAULT_CHUNK_ACCELERATOR)
+    local = n // devices
+    distributed.barrier("evaluate_subsets")  # its all_gather: every process at once
+    return _sharded(mesh, axis, min(chunk, local), per_example, num_bins, implementation,
+                    mask is not None, weights is not None)(log_probs, labels, mask, weights,
+                                                           jnp.int32(count))
+
+
+@functools.lru_cache(maxsize=32)
+def _sharded(mesh, axis, c, per_example, num_bins, implementation, masked, weighted):
+    """The jitted shard_map of one configuration (compiled once per input shape)."""
+    from jax.sharding import PartitionSpec as P
+
+    def local(log_probs, labels, mask, weights, count):
+        n = labels.shape[0]
+        rows = lax.axis_index(axis) * n + jnp.arange(n) < count
+        total, conf, hit = _accumulate(log_probs, labels, mask, weights, c, per_example,
+                                       num_bins, implementation, rows)
+        every = jax.tree.map(lambda x: lax.all_gather(x, axis), total)
+        merged = jax.tree.map(lambda x: x[0], every)
+        for d in range(1, mesh.devices.size):
+            merged = _merge(merged, jax.tree.map(lambda x: x[d], every))  # noqa: B023
+        return _summarise(merged, conf, hit)
+
+    rows, replicated = P(axis), P()
+    per = P(None, axis) if per_example else None
+    out = SubsetSummary(*([replicated] * 12), max_probability=per, correct=per)
+    function = jax.shard_map(
+        local, mesh=mesh, out_specs=out, check_vma=False,
+        in_specs=(rows, rows, rows if masked else None, replicated if weighted else None,
+                  replicated))
+    return jax.jit(function)

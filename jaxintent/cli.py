@@ -1,7 +1,9 @@
 """The ``jaxintent`` command.
 
 Each subcommand lives in ``jaxintent/commands/<name>.py`` and defines
-``configure(parser)`` (its arguments) and ``run(args) -> int`` (its exit status).
+``configure(parser)`` (its arguments) and ``run(args) -> int`` (its exit status), and
+may define ``prepare(args)``, called before JAX starts (and before a multi-process run's
+process joins it, which fixes XLA's flags).
 A subcommand whose module is not part of this installation says so and exits with
 status 2 instead of pretending to work.
 """
@@ -20,6 +22,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
                   "train all four classifiers, fuse all 15 subsets, report against the paper"),
     "fuse": ("jaxintent.commands.fuse",
              "fuse per-modality distributions from a JSON or CSV file"),
+    "evaluate": ("jaxintent.commands.evaluate",
+                 "every modality subset's metrics on saved classifier outputs"),
     "world": ("jaxintent.commands.world", "generate the simulated kitchen dataset"),
     "data": ("jaxintent.commands.data",
              "import your own recordings (folders of WAV and CSV files) as a dataset"),
@@ -59,7 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
             p.set_defaults(_run=_not_available(name), _accepts_anything=True)
         else:
             module.configure(p)
-            p.set_defaults(_run=module.run)
+            p.set_defaults(_run=module.run, _prepare=getattr(module, "prepare", None))
     return parser
 
 
@@ -80,20 +84,38 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 1
-    _log_to_stderr(quiet=bool(getattr(args, "quiet", False)))
-    return int(args._run(args) or 0)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # for --processes
+    if getattr(args, "_prepare", None) is not None:
+        args._prepare(args)  # what must precede JAX's start (XLA flags)
+    from jaxintent import distributed
+
+    try:  # a process of a multi-process run joins it before JAX starts
+        runtime = distributed.initialize_from_env()
+    except (ValueError, RuntimeError) as e:
+        print(f"jaxintent {args.command}: {e}", file=sys.stderr)
+        return 1
+    _log_to_stderr(quiet=bool(getattr(args, "quiet", False)), runtime=runtime)
+    with distributed.fail_fast():
+        code = int(args._run(args) or 0)
+    if code and runtime is not None:
+        distributed.end_now(code)
+    return code
 
 
-def _log_to_stderr(*, quiet: bool) -> None:
+def _log_to_stderr(*, quiet: bool, runtime=None) -> None:
     """The library's messages (the ``jaxintent`` logger) as ``[jaxintent] ...`` lines on
-    stderr; ``--quiet`` keeps only warnings. Set once per process: the library itself
-    never configures logging (a notebook's handlers stay as they are)."""
+    stderr (``[jaxintent 1/4] ...`` in process 1 of a 4-process run); ``--quiet`` keeps
+    only warnings. Set once per process: the library itself never configures logging (a
+    notebook's handlers stay as they are)."""
     logger = logging.getLogger("jaxintent")
     logger.setLevel(logging.WARNING if quiet else logging.INFO)
-    if not any(isinstance(h, _Stderr) for h in logger.handlers):
+    prefix = ("jaxintent" if runtime is None
+              else f"jaxintent {runtime.process_id}/{runtime.num_processes}")
+    handler = next((h for h in logger.handlers if isinstance(h, _Stderr)), None)
+    if handler is None:
         handler = _Stderr()
-        handler.setFormatter(logging.Formatter("[jaxintent] %(message)s"))
         logger.addHandler(handler)
+    handler.setFormatter(logging.Formatter(f"[{prefix}] %(message)s"))
 
 
 class _Stderr(logging.StreamHandler):

@@ -166,3 +166,52 @@ def test_fusion_rows_and_scaling(tmp_path):
                    "9M ex/s", "numpy: 1M ex/s", "9×", "42% of copy bandwidth"]
     (scaling,) = table.scaling_rows(tmp_path)
     assert scaling[2] == "N=1e4: 3M ex/s (3×), 1e5: 6M ex/s (6×), 1e6: 9M ex/s (9×)"
+
+
+def _load_scaling():
+    import sys
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))  # scaling.py imports table.py by name
+    try:
+        spec = importlib.util.spec_from_file_location("benchmark_scaling",
+                                                      ROOT / "benchmarks" / "scaling.py")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+    return module
+
+
+def test_the_readme_scaling_estimate_matches_the_committed_json():
+    assert _load_scaling().main(["--check"]) == 0, \
+        "run: python benchmarks/scaling.py --write-readme"
+
+
+def test_the_scaling_estimate_follows_its_model(tmp_path):
+    scaling = _load_scaling()
+    machine = {"jax_backend": "gpu", "jax_devices": ["NVIDIA H100 80GB HBM3"],
+               "cpu_count": 16, "cpu_model": "x"}
+    handovers = {"benchmark": "robot-handovers", "created": "1", "machine": machine,
+                 "episodes": 10**5, "steps": 2500, "env_steps_per_s": 1e7, "plan_s": 2.0,
+                 "plan_compile_s": 3.0, "simulate_compile_s": 7.0}
+    row = {"processes": 1, "devices_per_process": 1,
+           "handovers": {"plan_bytes_per_episode": 1000.0,
+                         "monitor_bytes_per_episode": 100.0}}
+    distributed = {"benchmark": "distributed", "created": "1",
+                   "machine": {"jax_backend": "cpu", "cpu_count": 2}, "rows": [row]}
+    for name, record in (("h", handovers), ("d", distributed)):
+        (tmp_path / f"{name}.json").write_text(json.dumps(record))
+    text = scaling.render(tmp_path)
+    # 8 GPUs: 1e7 x 2500 / (8 x 1e7) = 312.5 s simulating; planning 1e7 / 5e4 = 200 s
+    # replicated; no network inside one host; 10 s compiling: 522.5 s in all.
+    eight = next(line for line in text.splitlines() if line.startswith("| 8 (1 host)"))
+    assert [c.strip() for c in eight.split("|")[2:7]] == [
+        scaling.table._seconds(312.5), scaling.table._seconds(200.0),
+        scaling.table._seconds(0.0), scaling.table._seconds(10.0),
+        f"**{scaling.table._seconds(522.5)}**"]
+    assert "11.0 GB" in eight  # 1e7 x 1,100 bytes in every process
+    sixty_four = next(line for line in text.splitlines() if line.startswith("| 64"))
+    # 8 hosts: each receives 7/8 of 1e7 x 100 bytes at 12.5 GB/s = 0.07 s.
+    assert scaling.table._seconds(0.07) in sixty_four
+    (tmp_path / "h.json").unlink()
+    assert "No single-GPU `robot-handovers` result" in scaling.render(tmp_path)

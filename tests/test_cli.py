@@ -85,3 +85,26 @@ def test_unbuilt_subcommand_says_so(capsys, monkeypatch):
     monkeypatch.setitem(cli.SUBCOMMANDS, "teleport", ("jaxintent.commands.teleport", "x"))
     code, _, err = run(capsys, "teleport", "--anything", "1")
     assert code == cli.NOT_AVAILABLE and "not available" in err
+
+
+def test_evaluate_prints_every_subset_and_rejects_bad_input(tmp_path, capsys):
+    from jaxintent.data.outputs import ClassifierOutputs, save_outputs
+
+    lp = np.log(np.array([[[0.7, 0.3], [0.4, 0.6]], [[0.2, 0.8], [0.9, 0.1]],
+                          [[0.6, 0.4], [0.5, 0.5]]]))
+    path = save_outputs(ClassifierOutputs(lp, np.ones((3, 2), bool), np.array([0, 1, 0]),
+                                          ("speech", "gaze"), ("board", "towel")),
+                        tmp_path / "o.npz")
+    code, out, _ = run(capsys, "evaluate", str(path))
+    assert code == 0
+    table = {line.split()[0]: [float(x) for x in line.split()[1:]]
+             for line in out.splitlines()[2:]}
+    assert list(table) == ["speech", "gaze", "speech+gaze"]
+    assert table["speech"][0] == pytest.approx(1.0)
+    assert table["gaze"][0] == pytest.approx(1 / 3, abs=1e-4)
+    code, _, err = run(capsys, "evaluate", str(tmp_path / "missing.npz"))
+    assert code == 1 and "missing.npz: no such file" in err
+    code, _, err = run(capsys, "evaluate", str(path), "--weights", "speech=-1")
+    assert code == 1 and "--weights" in err
+    code, _, err = run(capsys, "evaluate", str(path), "--processes", "0")
+    assert code == 2 and "--processes must be ≥ 1" in err

@@ -211,3 +211,21 @@ def test_benchmark_table_renders_the_evaluate_subsets_rows(tmp_path):
          "`fuse_subsets` + `metrics`: 100k ex/s", "30×", "3.1% of copy bandwidth"]]
     (scaling,) = table.scaling_rows(tmp_path)
     assert scaling[2] == "N=1e4: 1M ex/s (2×), 1e5: 2M ex/s (4×), 1e6: 3M ex/s (6×)"
+
+
+def test_the_sharded_form_leaves_out_padding_rows_and_checks_its_mesh():
+    # One device here; tests/test_distributed.py runs it over 2 processes x 2 devices.
+    from jax.sharding import Mesh
+
+    mesh = Mesh(np.array(jax.devices()[:1]), ("examples",))
+    lp, labels, mask = problem(301)
+    padded = [jnp.concatenate([x, jnp.flip(x[:19], 0)]) for x in (lp, labels, mask)]
+    result = ji.evaluate_subsets_sharded(*padded, mesh=mesh, count=301, chunk=64)
+    expected = ji.evaluate_subsets(lp, labels, mask, chunk=64)
+    for name, value in expected._asdict().items():
+        got = getattr(result, name)
+        if name in ("max_probability", "correct"):
+            got = got[:, :301]
+        assert_close(got, value, rtol=1e-6, atol=1e-6, err_msg=name)
+    with pytest.raises(ValueError, match="count = 0"):
+        ji.evaluate_subsets_sharded(lp, labels, mask, mesh=mesh, count=0)

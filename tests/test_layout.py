@@ -57,3 +57,14 @@ def test_the_shipped_configs_have_a_section_per_registered_modality():
     for name in ("default", "smoke", "paper", "stress"):
         config = load_config(name)
         assert all(m.name in config for m in registry.modalities()), name
+
+
+def test_every_subpackage_is_installed():
+    # An editable install finds any folder; `pip install .` only the listed packages.
+    import tomllib
+
+    listed = set(tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text())
+                 ["tool"]["setuptools"]["packages"])
+    found = {".".join(p.parent.relative_to(PACKAGE.parent).parts)
+             for p in PACKAGE.rglob("__init__.py")}
+    assert found <= listed, sorted(found - listed)

@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         modalities, intentions, values = tables.read_distribution_table(args.file, log=args.log)
-        weights = _parse_weights(args.weights, modalities)
+        weights = parse_weights(args.weights, modalities)
         if weights is not None:
             validate_weights(weights, len(modalities), name="--weights")
         if args.params is not None and weights is not None:
@@ -145,7 +145,7 @@ def _fuse_learned(path: str, modalities, intentions, log_probs: np.ndarray):
     return reliability.fuse_learned(params, jnp.asarray(full), jnp.asarray(mask)), fusion
 
 
-def _parse_weights(text: str | None, modalities: tuple[str, ...]) -> np.ndarray | None:
+def parse_weights(text: str | None, modalities: tuple[str, ...]) -> np.ndarray | None:
     if text is None:
         return None
     weights = np.ones(len(modalities))

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from jaxintent.commands import _processes
 from jaxintent.config import add_config_arguments
 
 
@@ -35,13 +36,23 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=None,
                         help="output directory (default: runs/stress-<backend>)")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
+    _processes.add_arguments(parser, "the MJX handovers sharded over every process's "
+                             "devices (with --backend mjx), the rest computed by each; "
+                             "process 0 writes the files")
+
+
+def prepare(args: argparse.Namespace) -> None:
+    from jaxintent.robot.backends import use_fast_cpu_xla
+
+    use_fast_cpu_xla()  # before JAX starts, even before a process joins a run
 
 
 def run(args: argparse.Namespace) -> int:
-    from jaxintent.robot.backends import use_fast_cpu_xla
-
-    use_fast_cpu_xla()  # before JAX starts (see its docstring)
-    from jaxintent import stress
+    launched = _processes.relaunch(args, "stress")
+    if launched is not None:
+        return launched
+    prepare(args)  # for callers of run() alone; a no-op once the flag is set
+    from jaxintent import distributed, stress
     from jaxintent.config import load_config
 
     overrides = list(args.overrides)
@@ -58,9 +69,13 @@ def run(args: argparse.Namespace) -> int:
         config = load_config(args.config, overrides)
         backend = config.stress.backend if "stress" in config else "mujoco"
         out = args.out or Path("runs") / f"stress-{backend}"
-        results = stress.run(config, out, progress=not args.quiet)
+        if backend != "mjx" and distributed.process_index() == 0 and _processes.spans():
+            print("jaxintent stress: only --backend mjx spans processes; with "
+                  f"{backend!r} every process simulates every handover", file=sys.stderr)
+        results = stress.run(config, out, progress=not args.quiet and distributed.is_main())
     except ValueError as e:
         print(f"jaxintent stress: {e}", file=sys.stderr)
         return 1
-    print(stress.summary(results, out))
+    if distributed.is_main():
+        print(stress.summary(results, out))
     return 0

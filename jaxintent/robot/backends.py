@@ -16,8 +16,10 @@ state and sensors to the same :func:`jaxintent.robot.episode.monitor_update`.
   ``jax.shard_map`` (``check_vma=False``: MJX's solver loops are not written for
   shard_map's varying-axis checks); episodes are independent, so the shards never
   communicate, and the same code runs on one device or several. The batch is padded to
-  a multiple of the device count. Several hosts would need the inputs assembled per
-  process (``jax.make_array_from_process_local_data``), which is not done here.
+  a multiple of the device count. In a multi-process run (``jaxintent.distributed``)
+  the mesh spans every process's devices: each process builds only its own devices'
+  shards of the plans (every process holds the same plans) and the monitors are gathered
+  back to every process.
 
 MJX runs in the default JAX precision (float32), MuJoCo C in float64; ``tests/robot``
 checks that their trajectories agree.
@@ -37,6 +39,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
+from jaxintent import distributed
 from jaxintent.robot.episode import (
     Controller,
     HandoverPlan,
@@ -59,8 +62,10 @@ FAST_CPU_XLA_FLAG = "--xla_cpu_use_fusion_emitters=false"
 def use_fast_cpu_xla() -> bool:
     """Adds :data:`FAST_CPU_XLA_FLAG` to ``XLA_FLAGS`` under jaxlib 0.10, unless set already.
 
-    XLA reads its flags once, when JAX starts its first backend: call this before any JAX
-    computation (entry points do; a library must not). It affects only XLA's CPU backend.
+    XLA reads its flags once, when JAX starts its first backend or joins a multi-process
+    run: call this before any JAX computation and before ``jaxintent.distributed``'s
+    ``initialize`` (entry points do; a library must not). It affects only XLA's CPU
+    backend.
 
     Returns:
       Whether the flag is now set.
@@ -197,7 +202,8 @@ class MjxBackend:
 
     Args:
       scene: the handover scene.
-      devices: the devices to shard episodes over (default: ``jax.devices()``).
+      devices: the devices to shard episodes over (default: ``jax.devices()``, which in a
+        multi-process run are every process's).
     """
 
     def __init__(self, scene: Scene, *, devices=None):
@@ -207,9 +213,12 @@ class MjxBackend:
         self.devices = list(jax.devices() if devices is None else devices)
         self.mesh = Mesh(np.array(self.devices), ("batch",))
         replicated = NamedSharding(self.mesh, P())
-        model = mjx.put_model(scene.model, impl="jax")
-        self._model = jax.device_put(model, replicated)
-        self._data = jax.device_put(mjx.make_data(model, impl="jax"), replicated)
+        # MJX's default device is jax.devices()[0], another process's in a multi-process run.
+        local = jax.local_devices()[0]
+        model = mjx.put_model(scene.model, device=local, impl="jax")
+        self._model = distributed.put(model, replicated)
+        self._data = distributed.put(mjx.make_data(model, device=local, impl="jax"),
+                                     replicated)
         self._compiled = {}
 
     def close(self):
@@ -241,19 +250,19 @@ class MjxBackend:
         shards = len(self.devices)
         index = np.minimum(np.arange(-(-batch // shards) * shards), batch - 1)
         sharded = NamedSharding(self.mesh, P("batch"))
-        padded = jax.device_put(jax.tree.map(lambda x: np.asarray(x)[index], plans), sharded)
-        replicated = jax.device_put(controller, NamedSharding(self.mesh, P()))
+        padded = distributed.put(jax.tree.map(lambda x: np.asarray(x)[index], plans), sharded)
+        replicated = distributed.put(controller, NamedSharding(self.mesh, P()))
         args = (self._model, self._data, replicated, padded)
         compiled = self._function(args, num_steps, record_every)
         timings = Timings()
         with timings.timed("simulate"):
             monitor, recorded = jax.block_until_ready(compiled(*args))
         wall = timings.seconds["simulate"]
-        monitor = jax.tree.map(lambda x: np.asarray(x)[:batch], monitor)
+        monitor, recorded = distributed.gather((monitor, recorded))
+        monitor = jax.tree.map(lambda x: x[:batch], monitor)
         if progress is not None:
             progress.update(batch)
-        qpos, ee = ((np.asarray(r)[:batch] for r in recorded) if record_every
-                    else (None, None))
+        qpos, ee = ((r[:batch] for r in recorded) if record_every else (None, None))
         return Simulation(monitor=monitor, qpos=qpos, end_effector=ee, num_steps=num_steps,
                           wall_time=wall, physics_time=wall)
 

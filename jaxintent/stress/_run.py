@@ -13,7 +13,7 @@ import jax
 import numpy as np
 from ml_collections import config_dict
 
-from jaxintent import intervals, seeds
+from jaxintent import distributed, intervals, seeds
 from jaxintent.pipeline import registry, train
 from jaxintent.scenario import Scenario
 from jaxintent.stress._config import check_config
@@ -87,7 +87,8 @@ def _row_json(row: GateRow) -> dict[str, Any]:
 def run(config: config_dict.ConfigDict, out: str | Path, *, progress: bool = True
         ) -> StressResults:
     """Runs the stress test and writes ``stress.json``, ``gate.json``, ``risk_coverage.png``
-    and, where offscreen rendering works, ``handovers.gif`` to ``out``.
+    and, where offscreen rendering works, ``handovers.gif`` to ``out`` (in a multi-process
+    run, process 0 writes; every process computes the same results).
 
     The classifiers are trained once; each of ``stress.seeds`` replicates draws fresh
     calibration and test pools and episodes from its own seed streams, so the replicates
@@ -125,7 +126,7 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, progress: bool = Tru
                      for split in splits}
         results = _evaluate(config, pools["calibration"], pools["test"], moip, scenario, out,
                             Timings(), replicate=replicate, progress=progress,
-                            files=replicate == 0)
+                            files=replicate == 0 and distributed.is_main())
         if replicate == 0:
             main = results
             timings.update(results.timing_s)
@@ -134,7 +135,8 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, progress: bool = Tru
     main = main._replace(replicates=tuple(replicates),
                          risk_control=_risk_over_replicates(main, replicates))
     main = main._replace(timing_s=timings.rounded(total=True))
-    _write(main, config, out)
+    if distributed.is_main():
+        _write(main, config, out)
     return main
 
 
@@ -155,15 +157,17 @@ def evaluate(config: config_dict.ConfigDict, calibration_pool: ObservationPool,
     check_config(config)
     out = Path(out)
     results = _evaluate(config, calibration_pool, test_pool, moip, scenario, out, Timings(),
-                        progress=progress)
-    _write(results, config, out)
+                        progress=progress, files=distributed.is_main())
+    if distributed.is_main():
+        _write(results, config, out)
     return results
 
 
 def _evaluate(config, calibration_pool, test_pool, moip, scenario, out: Path,
               timings: Timings, *, replicate: int = 0, progress: bool,
               files: bool = True) -> StressResults:
-    out.mkdir(parents=True, exist_ok=True)
+    if files:
+        out.mkdir(parents=True, exist_ok=True)
     s, g = config.stress, config.gate
     draw = {"calibration": (calibration_pool, int(s.calibration_episodes),
                             "stress_calibration_draws"),
@@ -192,7 +196,8 @@ def _evaluate(config, calibration_pool, test_pool, moip, scenario, out: Path,
                  for st in settings)
     with timings.timed("video"):
         video = (render_video(config, handovers, out / "handovers.gif") if files
-                 else {"written": False, "reason": "only the first replicate is rendered"})
+                 else {"written": False, "reason": "only the first replicate is rendered, "
+                       "by process 0"})
     results = StressResults(
         episodes=int(s.episodes), backend=s.backend,
         design=_design(config, test_pool, len(handovers.outcome.code)), settings=rows,

@@ -197,4 +197,5 @@ def simulation_summary(config: config_dict.ConfigDict, handovers: Handovers
     return {"backend": config.stress.backend, "handovers": int(len(handovers.outcome.code)),
             "steps_per_handover": sim.num_steps, "env_steps": sim.env_steps,
             "wall_time_s": sim.wall_time, "env_steps_per_s": sim.env_steps / sim.wall_time,
-            "devices": handovers.devices, "threads": handovers.threads}
+            "devices": handovers.devices, "threads": handovers.threads,
+            "processes": jax.process_count()}
