@@ -31,6 +31,8 @@ STREAMS: dict[str, int] = {
     "stress_calibration_pool_episodes": 10,
     "stress_calibration_pool_degradation": 11,
     "stress_calibration_draws": 12,
+    # experiments/speech_diagnosis.py: held-out voices' isolated keywords and sentences.
+    "speech_diagnosis": 13,
 }
 
 
