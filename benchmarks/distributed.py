@@ -62,29 +62,16 @@ def child(handovers: int, examples: int, repeat: int, target: str) -> None:
 def _handovers(count: int, repeat: int) -> dict:
     import jax
     import numpy as np
+    import robot as robot_benchmark  # benchmarks/robot.py: the same kitchen and plans
 
-    from jaxintent import gesture
-    from jaxintent.configs import kitchen
     from jaxintent.robot import episode
     from jaxintent.robot.backends import MjxBackend
-    from jaxintent.robot.scene import build_scene
-    from jaxintent.scenario import Scenario
-    from jaxintent.world import reaching
 
-    scenario = Scenario.from_dict(kitchen.get_scenario().to_dict())
-    world, robot = reaching.default_config(), episode.default_config()
-    rng = np.random.default_rng(0)  # the same plans in every process
-    moip = gesture.fit(reaching.generate_demonstrations(scenario, world, rng), scenario,
-                       gesture.default_config())
-    scene = build_scene(scenario, tuple(robot.offers_arm))
-    controller = episode.make_controller(scene, moip, robot, scenario.robot_base,
-                                         scenario.robot_yaw)
-    labels = np.arange(count) % scenario.num_intentions
-    reaches = reaching.generate_reaches(scenario, world, labels, rng)
-    ends = np.stack([h[-1] for h in reaches.human])
-    hands = np.stack([reaching.handover_point(scenario, world, e) for e in ends])
-    plans = jax.tree.map(np.asarray, episode.plan_handovers(controller, labels, ends, hands))
-    steps = episode.num_steps(plans, float(scene.model.opt.timestep), robot.step_block)
+    # The same plans in every process (the same rng).
+    setup = robot_benchmark.handover_setup(lambda k: np.arange(count) % k,
+                                           np.random.default_rng(0))
+    scene, controller, labels, plans, steps = (setup.scene, setup.controller, setup.labels,
+                                               setup.plans, setup.steps)
     backend = MjxBackend(scene)
     start = time.perf_counter()
     backend.simulate(controller, plans, steps)  # compiles

@@ -30,6 +30,7 @@ import numpy as np
 
 import jaxintent as ji
 from jaxintent import metrics
+from jaxintent._evaluate_subsets import default_chunk
 
 try:  # installed with scikit-learn (the bench extra)
     from threadpoolctl import threadpool_limits
@@ -140,13 +141,6 @@ def measure_fused(fused: jax.Array, labels: jax.Array) -> dict:
                 "max_probability": metrics.max_probability(lp),
                 "correct": metrics.correct(lp, labels)}
     return jax.vmap(one)(fused)
-
-
-def default_chunk() -> int:
-    """The rows per scan step ``evaluate_subsets`` takes on this backend."""
-    from jaxintent import _evaluate_subsets as ev
-
-    return ev.DEFAULT_CHUNK.get(jax.default_backend(), ev.DEFAULT_CHUNK_ACCELERATOR)
 
 
 def evaluate_rows(sizes: list[int], subsets: np.ndarray, bandwidth: float,

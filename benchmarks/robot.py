@@ -34,6 +34,7 @@ import os
 import sys
 import time
 import traceback
+from typing import NamedTuple
 
 from jaxintent.robot.backends import use_fast_cpu_xla
 
@@ -81,6 +82,40 @@ class CompileClock:
         return self.seconds - seconds if self.events else max(fallback, 0.0)
 
 
+class Setup(NamedTuple):
+    """The kitchen's handover scene, controller and a batch of planned episodes."""
+
+    scenario: Scenario
+    world: object       # the world's gesture config
+    robot: object       # the robot config
+    scene: object
+    controller: episode.Controller
+    labels: np.ndarray  # [B] intention of each planned episode
+    ends: np.ndarray    # [B, 3] the reaches' end points
+    plans: episode.HandoverPlan
+    steps: int          # simulation steps per episode
+
+
+def handover_setup(labels_for, rng: np.random.Generator) -> Setup:
+    """The default kitchen: a gesture model fitted on the world's demonstrations, the
+    scene and controller, and one planned handover per label of ``labels_for(K)`` (K
+    intentions), its reach and hand drawn from ``rng``."""
+    scenario = Scenario.from_dict(kitchen.get_scenario().to_dict())
+    world, robot = reaching.default_config(), episode.default_config()
+    moip = gesture.fit(reaching.generate_demonstrations(scenario, world, rng), scenario,
+                       gesture.default_config())
+    scene = build_scene(scenario, tuple(robot.offers_arm))
+    controller = episode.make_controller(scene, moip, robot, scenario.robot_base,
+                                         scenario.robot_yaw)
+    labels = np.asarray(labels_for(scenario.num_intentions))
+    reaches = reaching.generate_reaches(scenario, world, labels, rng)
+    ends = np.stack([h[-1] for h in reaches.human])
+    hands = np.stack([reaching.handover_point(scenario, world, e) for e in ends])
+    plans = jax.tree.map(np.asarray, episode.plan_handovers(controller, labels, ends, hands))
+    steps = episode.num_steps(plans, float(scene.model.opt.timestep), robot.step_block)
+    return Setup(scenario, world, robot, scene, controller, labels, ends, plans, steps)
+
+
 def _tile(plans, batch):
     index = np.arange(batch) % plans.start.shape[0]
     return jax.tree.map(lambda x: np.asarray(x)[index], plans)
@@ -113,20 +148,9 @@ def main():
     sizes["mjx"], sizes["rollout"] = sorted(sizes["mjx"]), sorted(sizes["rollout"])
     clock = CompileClock()
     t_start = time.perf_counter()
-    scenario = Scenario.from_dict(kitchen.get_scenario().to_dict())
-    world, robot = reaching.default_config(), episode.default_config()
     rng = np.random.default_rng(0)
-    moip = gesture.fit(reaching.generate_demonstrations(scenario, world, rng), scenario,
-                       gesture.default_config())
-    scene = build_scene(scenario, tuple(robot.offers_arm))
-    controller = episode.make_controller(scene, moip, robot, scenario.robot_base,
-                                         scenario.robot_yaw)
-    labels = np.repeat(np.arange(scenario.num_intentions), REACHES_PER_INTENTION)
-    reaches = reaching.generate_reaches(scenario, world, labels, rng)
-    ends = np.stack([h[-1] for h in reaches.human])
-    hands = np.stack([reaching.handover_point(scenario, world, e) for e in ends])
-    plans = jax.tree.map(np.asarray, episode.plan_handovers(controller, labels, ends, hands))
-    steps = episode.num_steps(plans, float(scene.model.opt.timestep), robot.step_block)
+    scenario, world, robot, scene, controller, labels, ends, plans, steps = handover_setup(
+        lambda k: np.repeat(np.arange(k), REACHES_PER_INTENTION), rng)
     cores = os.cpu_count()
     devices = jax.devices()
     kind = devices[0].device_kind

@@ -36,7 +36,7 @@ import numpy as np
 from jaxintent import intervals, seeds, speech
 from jaxintent.config import load_config
 from jaxintent.scenario import Scenario
-from jaxintent.world import PARTS
+from jaxintent.world import part_streams
 from jaxintent.world import speech as world_speech
 
 HOPS_MS = (50, 100, 150, 200, 250)
@@ -47,15 +47,13 @@ def _isolated(model, clips, scenario, voices) -> dict:
     over every label must be the clip's keyword."""
     keywords = list(scenario.keywords)
     keep = np.isin(clips.words, keywords)
-    x = clips.audio[keep].astype(np.float32) / 32768.0
     labels = np.array([keywords.index(w) for w in clips.words[keep]])
-    logits = np.concatenate([np.asarray(model.module.apply(
-        model.variables, jax.vmap(speech.mfcc)(jax.numpy.asarray(x[i:i + 256])), train=False))
-        for i in range(0, len(x), 256)])
-    predicted = logits.argmax(-1) - 2  # SILENCE, UNKNOWN come first
+    # A one-second clip is one window; labels are SILENCE, UNKNOWN, then the keywords.
+    predicted = np.array([int(np.argmax(speech.window_log_probs(model, clip)[1][0])) - 2
+                          for clip in clips.audio[keep]])
+    speakers = clips.speakers[keep]
     per_speaker = {f"{s} ({voices[str(s)]})": float(np.mean(
-        predicted[clips.speakers[keep] == s] == labels[clips.speakers[keep] == s]))
-        for s in np.unique(clips.speakers[keep])}
+        predicted[speakers == s] == labels[speakers == s])) for s in np.unique(speakers)}
     return {"clips": int(keep.sum()), "accuracy": float(np.mean(predicted == labels)),
             "interval": intervals.bootstrap(predicted == labels).to_json(),
             "predicted_as_silence_or_unknown": float(np.mean(predicted < 0)),
@@ -104,18 +102,11 @@ def _window_figure(model, sentences, labels, scenario, path: Path, count: int = 
     fig = Figure(figsize=(10, 2.3 * count), layout="constrained")
     axes = fig.subplots(count, 1)
     names = ["silence", "unknown", *scenario.keywords]
-    hop = model.window_hop
     for ax, i in zip(axes, range(count), strict=True):
-        x = sentences.audio[i].astype(np.float32) / 32768.0
-        if len(x) < 16000:
-            x = np.pad(x, (0, 16000 - len(x)))
-        starts = np.arange(0, len(x) - 16000 + 1, hop)
-        windows = np.stack([x[s:s + 16000] for s in starts])
-        p = np.asarray(jax.nn.softmax(model.module.apply(
-            model.variables, jax.vmap(speech.mfcc)(jax.numpy.asarray(windows)), train=False)))
-        image = ax.imshow(p.T, aspect="auto", origin="lower", vmin=0, vmax=1, cmap="viridis",
-                          extent=(0.5, (starts[-1] + 16000) / 16000 - 0.5, -0.5,
-                                  len(names) - 0.5))
+        ends, log_probs = speech.window_log_probs(model, sentences.audio[i])
+        centres = (ends - 8000) / 16000
+        image = ax.pcolormesh(_edges(centres), np.arange(len(names) + 1) - 0.5,
+                              np.exp(log_probs).T, vmin=0, vmax=1, cmap="viridis")
         ax.set_yticks(range(len(names)), names, fontsize=7)
         truth = names.index(scenario.keywords[labels[i]])
         ax.axhline(truth, color="white", lw=0.8, ls="--")
@@ -124,6 +115,14 @@ def _window_figure(model, sentences, labels, scenario, path: Path, count: int = 
         ax.set_xlabel("window centre (s)")
     fig.colorbar(image, ax=axes, label="p(label | 1 s window)")
     fig.savefig(path, dpi=110)
+
+
+def _edges(centres: np.ndarray) -> np.ndarray:
+    """Cell edges around the window centres (half-way between neighbours)."""
+    if len(centres) == 1:
+        return centres[0] + np.array([-0.05, 0.05])
+    mid = (centres[1:] + centres[:-1]) / 2
+    return np.concatenate([[2 * centres[0] - mid[0]], mid, [2 * centres[-1] - mid[-1]]])
 
 
 def main():
@@ -141,9 +140,8 @@ def main():
     seed = int(config.seed)
     start = time.perf_counter()
     # The main job's keyword clips: the world's "keywords" stream of config.seed.
-    streams = dict(zip(PARTS, np.random.SeedSequence(seed).spawn(len(PARTS)), strict=True))
-    clips = world_speech.synthesize_keywords(scenario, config.world.speech,
-                                             np.random.default_rng(streams["keywords"]))
+    clips = world_speech.synthesize_keywords(
+        scenario, config.world.speech, np.random.default_rng(part_streams(seed)["keywords"]))
     model = speech.fit(clips, scenario, config.speech, key=jax.random.PRNGKey(seed),
                        progress=True)
     result = {"config": args.config, "overrides": args.overrides, "seed": seed,

@@ -35,6 +35,12 @@ NUM_BINS = 15  # as metrics.ece
 DEFAULT_CHUNK = {"cpu": 1024}
 DEFAULT_CHUNK_ACCELERATOR = 65536
 
+
+def default_chunk() -> int:
+    """The examples per scan step ``evaluate_subsets`` takes on this backend by default."""
+    return DEFAULT_CHUNK.get(jax.default_backend(), DEFAULT_CHUNK_ACCELERATOR)
+
+
 # Backends that sum the calibration bins with segment_sum; the others use a one-hot.
 _SEGMENT_SUM_BACKENDS = ("cpu",)
 # Rows of the carried means and M2: the per-example quantities averaged for every subset.
@@ -251,8 +257,7 @@ def evaluate_subsets(log_probs: jax.Array, labels: jax.Array, mask: jax.Array | 
     Array([1. , 0.5, 1. ], dtype=float32)
     """
     _check_shapes(log_probs, labels, mask, weights, chunk)
-    if chunk is None:
-        chunk = DEFAULT_CHUNK.get(jax.default_backend(), DEFAULT_CHUNK_ACCELERATOR)
+    chunk = default_chunk() if chunk is None else chunk
     total, conf, hit = _accumulate(log_probs, labels, mask, weights, min(chunk, len(labels)),
                                    per_example, num_bins, implementation)
     return _summarise(total, conf, hit)
@@ -349,8 +354,7 @@ def evaluate_subsets_sharded(log_probs: jax.Array, labels: jax.Array,
         raise ValueError(f"log_probs: N = {n} rows must be a multiple of the mesh's "
                          f"{devices} devices and hold count = {count} ≥ 1 examples")
     _check_shapes(log_probs, labels, mask, weights, chunk)
-    if chunk is None:
-        chunk = DEFAULT_CHUNK.get(jax.default_backend(), DEFAULT_CHUNK_ACCELERATOR)
+    chunk = default_chunk() if chunk is None else chunk
     local = n // devices
     distributed.barrier("evaluate_subsets")  # its all_gather: every process at once
     return _sharded(mesh, axis, min(chunk, local), per_example, num_bins, implementation,

@@ -20,3 +20,27 @@ def assert_close(actual, expected, *, rtol: float | None = None, atol: float | N
         actual, np.asarray(expected),
         rtol=default_rtol if rtol is None else rtol,
         atol=default_atol if atol is None else atol, err_msg=err_msg)
+
+
+def smoke_gesture(reaches_per_intention: int, demos_per_intention: int | None = None):
+    """The smoke world's gesture set-up: ``(scenario, config, demos, test, params)``.
+
+    Demonstrations come from ``default_rng(0)`` (``demos_per_intention`` of them per
+    intention, default the smoke config's), the interaction primitives are fitted on them,
+    and ``reaches_per_intention`` test reaches per intention come from ``default_rng(1)``.
+    """
+    from jaxintent import gesture
+    from jaxintent.config import load_config
+    from jaxintent.scenario import Scenario
+    from jaxintent.world import reaching
+
+    config = load_config("smoke")
+    if demos_per_intention is not None:
+        config.world.gesture.demos_per_intention = demos_per_intention
+    scenario = Scenario.from_dict(config.scenario.to_dict())
+    demos = reaching.generate_demonstrations(scenario, config.world.gesture,
+                                             np.random.default_rng(0))
+    labels = np.repeat(np.arange(scenario.num_intentions), reaches_per_intention)
+    test = reaching.generate_reaches(scenario, config.world.gesture, labels,
+                                     np.random.default_rng(1))
+    return scenario, config, demos, test, gesture.fit(demos, scenario, config.gesture)

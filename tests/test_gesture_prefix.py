@@ -9,31 +9,19 @@ import pytest
 from scipy.special import logsumexp
 
 from jaxintent import checkpoint, gesture
-from jaxintent.config import load_config
 from jaxintent.data.types import Episodes, Reaches
 from jaxintent.gesture import _config, _interaction, _partial, _prefixes
 from jaxintent.modality import UNAVAILABLE, check_prefix_predictions
-from jaxintent.scenario import Scenario
-from jaxintent.world import reaching
-from tests.helpers import assert_close
+from tests.helpers import assert_close, smoke_gesture
 
 FRACTIONS = np.array([0.3, 0.5, 0.8, 1.0])  # of each reach's duration observed
 
 
 @pytest.fixture(scope="module")
 def setup():
-    config = load_config("smoke")
     # The study's 30 demonstrations per intention: the prefix model leans on the path
     # covariances, which 6 demonstrations (the smoke world's) cannot estimate.
-    config.world.gesture.demos_per_intention = 30
-    scenario = Scenario.from_dict(config.scenario.to_dict())
-    demos = reaching.generate_demonstrations(scenario, config.world.gesture,
-                                             np.random.default_rng(0))
-    labels = np.repeat(np.arange(scenario.num_intentions), 6)
-    test = reaching.generate_reaches(scenario, config.world.gesture, labels,
-                                     np.random.default_rng(1))
-    params = gesture.fit(demos, scenario, config.gesture)
-    return scenario, config, demos, test, params
+    return smoke_gesture(6, demos_per_intention=30)
 
 
 @pytest.fixture(scope="module")

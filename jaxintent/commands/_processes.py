@@ -45,10 +45,3 @@ def relaunch(args: argparse.Namespace, command: str) -> int | None:
     cpu = args.devices_per_process or 1
     return distributed.launch(argv, args.processes, cpu_devices=cpu,
                               timeout_s=args.process_timeout)
-
-
-def spans() -> bool:
-    """Whether this process is one of several in a run."""
-    import jax
-
-    return jax.process_count() > 1

@@ -69,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
         config = load_config(args.config, overrides)
         backend = config.stress.backend if "stress" in config else "mujoco"
         out = args.out or Path("runs") / f"stress-{backend}"
-        if backend != "mjx" and distributed.process_index() == 0 and _processes.spans():
+        if backend != "mjx" and distributed.is_main() and distributed.process_count() > 1:
             print("jaxintent stress: only --backend mjx spans processes; with "
                   f"{backend!r} every process simulates every handover", file=sys.stderr)
         results = stress.run(config, out, progress=not args.quiet and distributed.is_main())

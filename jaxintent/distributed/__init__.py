@@ -61,6 +61,7 @@ from jaxintent.distributed._runtime import (
     initialize,
     initialize_from_env,
     is_main,
+    process_count,
     process_index,
     put,
     rows_of_process,
@@ -72,5 +73,5 @@ __all__ = [
     "ENV_COORDINATOR", "ENV_CPU_DEVICES", "ENV_LOCAL_DEVICE_IDS", "ENV_NUM_PROCESSES",
     "ENV_PROCESS_ID", "ENV_TIMEOUT", "Runtime", "barrier", "end_now",
     "fail_fast", "free_port", "gather", "initialize", "initialize_from_env", "is_main",
-    "launch", "process_index", "put", "rows_of_process", "shard_rows",
+    "launch", "process_count", "process_index", "put", "rows_of_process", "shard_rows",
 ]

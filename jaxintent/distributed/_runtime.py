@@ -222,6 +222,13 @@ def process_index() -> int:
     return jax.process_index()
 
 
+def process_count() -> int:
+    """How many processes the run has (1 in a single-process run)."""
+    import jax
+
+    return jax.process_count()
+
+
 def is_main() -> bool:
     """Whether this process writes the run's files (rank 0)."""
     return process_index() == 0

@@ -26,6 +26,7 @@ from jaxintent.speech._spotting import (
     predict_log_proba,
     predict_prefix,
     prefix_keyword_scores,
+    window_log_probs,
 )
 from jaxintent.speech._train import default_config, fit, split_by_speaker
 from jaxintent.speech._types import SILENCE, UNKNOWN, SpeechModel, TrainingRecord
@@ -40,5 +41,5 @@ __all__ = [
     "TrainingRecord", "dct_matrix", "default_config", "evaluate", "fit", "flops_per_example",
     "load", "make_model", "mel_filterbank", "mfcc", "num_frames", "predict_episodes",
     "predict_log_proba", "predict_prefix", "prefix_keyword_scores", "save",
-    "split_by_speaker",
+    "split_by_speaker", "window_log_probs",
 ]

@@ -227,13 +227,45 @@ def _bucketed(windows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return padded, np.arange(bucket) < len(windows)
 
 
+def _label_log_probs(model: nn.Module, variables, windows):
+    """[W, 2 + K] ``log p(label | window)`` of [W, CLIP] windows: silence, unknown, then
+    the keywords."""
+    return jax.nn.log_softmax(model.apply(variables, jax.vmap(mfcc)(windows), train=False))
+
+
 def _keyword_log_probs(model: nn.Module, variables, windows):
     """[W, K] ``log p(keyword_k | window)`` of [W, CLIP] windows."""
-    log_p = jax.nn.log_softmax(model.apply(variables, jax.vmap(mfcc)(windows), train=False))
-    return log_p[:, len(SPECIAL_LABELS):]
+    return _label_log_probs(model, variables, windows)[:, len(SPECIAL_LABELS):]
 
 
 _window_scores = jax.jit(_keyword_log_probs, static_argnames="model")
+_window_labels = jax.jit(_label_log_probs, static_argnames="model")
+
+
+def window_log_probs(model: SpeechModel, waveform: np.ndarray, *,
+                     sample_rate: int = SAMPLE_RATE, window_hop: int | None = None,
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Every label's log-probability in each window :func:`predict_log_proba` scores.
+
+    For inspecting the spotter: which windows of a sentence fire for which word.
+
+    Args:
+      model: a trained ``SpeechModel``.
+      waveform: [T] mono samples at 16 kHz, int16 PCM or float in [-1, 1].
+      sample_rate: the waveform's rate; anything but 16000 is an error.
+      window_hop: samples between windows; ``None`` uses ``model.window_hop``.
+
+    Returns:
+      ``(ends [W], log_probs [W, 2 + K])``: the samples heard when each window is
+      complete, and ``log p(label | window)`` over ``SILENCE``, ``UNKNOWN`` and then the
+      model's keywords.
+    """
+    x = _check_waveform(waveform, sample_rate)
+    hop = window_hop or model.window_hop
+    windows = _windows(x, hop)
+    padded, _ = _bucketed(windows)  # predict_log_proba's buckets: the same compilations
+    log_probs = _window_labels(model.module, model.variables, jnp.asarray(padded))
+    return _window_ends(len(x), hop), np.asarray(log_probs)[:len(windows)]
 
 
 @functools.partial(jax.jit, static_argnames="model")

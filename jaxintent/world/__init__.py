@@ -27,6 +27,12 @@ from jaxintent.scenario import Scenario
 PARTS = ("keywords", "gesture", "gaze", "objects", "episodes", "calibration")
 
 
+def part_streams(seed: int) -> dict[str, np.random.SeedSequence]:
+    """The seed sequence of each part of :func:`generate`'s dataset under ``seed`` (to
+    regenerate one part alone, e.g. the keyword clips, exactly as the dataset holds it)."""
+    return dict(zip(PARTS, np.random.SeedSequence(int(seed)).spawn(len(PARTS)), strict=True))
+
+
 def generate(config: config_dict.ConfigDict, *, seed: int | None = None,
              progress: bool = True) -> Dataset:
     """Generates a whole kitchen dataset.
@@ -47,7 +53,7 @@ def generate(config: config_dict.ConfigDict, *, seed: int | None = None,
     scenario = Scenario.from_dict(config.scenario)
     world = config.world
     seed = int(config.seed if seed is None else seed)
-    streams = dict(zip(PARTS, np.random.SeedSequence(seed).spawn(len(PARTS)), strict=True))
+    streams = part_streams(seed)
     rng = {name: np.random.default_rng(s) for name, s in streams.items()}
     k = scenario.num_intentions
     steps = [

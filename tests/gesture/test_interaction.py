@@ -11,26 +11,16 @@ from scipy.special import logsumexp
 
 from jaxintent import cli, gesture
 from jaxintent.arm import kinematics
-from jaxintent.config import load_config
 from jaxintent.data.types import Episodes, Reaches
 from jaxintent.gesture import promp
 from jaxintent.modality import UNAVAILABLE
-from jaxintent.scenario import Scenario
 from jaxintent.world import reaching
-from tests.helpers import assert_close
+from tests.helpers import assert_close, smoke_gesture
 
 
 @pytest.fixture(scope="module")
 def setup():
-    config = load_config("smoke")
-    scenario = Scenario.from_dict(config.scenario.to_dict())
-    demos = reaching.generate_demonstrations(scenario, config.world.gesture,
-                                             np.random.default_rng(0))
-    labels = np.repeat(np.arange(scenario.num_intentions), 5)
-    test = reaching.generate_reaches(scenario, config.world.gesture, labels,
-                                     np.random.default_rng(1))
-    params = gesture.fit(demos, scenario, config.gesture)
-    return scenario, config, demos, test, params
+    return smoke_gesture(5)
 
 
 def _end_point_H(params):

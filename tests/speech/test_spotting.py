@@ -36,6 +36,23 @@ def test_spotting_is_the_best_window_renormalised(tiny_model, tiny_clips):
                                expected, atol=1e-5)
 
 
+def test_window_log_probs_are_every_label_of_the_spotted_windows(tiny_model, tiny_clips):
+    """Against the same window-by-window loop; its keyword columns give the spotting."""
+    x = _sentence(tiny_clips, "tomato", "f00")[:40_000]
+    hop = 4_000
+    starts = sorted({*range(0, len(x) - 16_000 + 1, hop), len(x) - 16_000})
+    ends, log_probs = speech.window_log_probs(tiny_model, x, window_hop=hop)
+    np.testing.assert_array_equal(ends, np.array(starts) + 16_000)
+    for row, s in zip(log_probs, starts, strict=True):
+        features = speech.mfcc(jnp.asarray(x[s:s + 16_000]))[None]
+        expected = jax.nn.log_softmax(tiny_model.module.apply(tiny_model.variables,
+                                                              features))[0]
+        np.testing.assert_allclose(row, expected, atol=1e-5)
+    best = log_probs[:, 2:].max(axis=0)
+    np.testing.assert_allclose(speech.predict_log_proba(tiny_model, x, window_hop=hop),
+                               best - np.log(np.sum(np.exp(best))), atol=1e-5)
+
+
 def test_short_sentence_is_one_centred_window(tiny_model, tiny_clips):
     clip = _clip(tiny_clips, "coke", "f00")
     short = clip[3000:13000]  # 0.625 s, the word kept
