@@ -32,6 +32,7 @@ import time
 import traceback
 
 import _common
+import _speech_stages
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -405,6 +406,16 @@ def bench_jax_training(name, variables, batch, repeat) -> float:
     return median_time(jax_step, repeat=repeat)
 
 
+def _training_stages(name, variables, device, batch, repeat) -> dict:
+    """The step's stages timed apart on both sides (``_speech_stages``)."""
+    inputs = _training_inputs(batch)
+    pipeline = TorchPipeline(TorchMfcc(), torch_twin(name, variables)).to(device).train()
+    jax_s = _speech_stages.jax_stages(name, variables, inputs, NUM_LABELS, repeat)
+    torch_s = _speech_stages.torch_stages(pipeline, inputs, device, repeat)
+    return {"jax": jax_s, "torch": torch_s,
+            "torch_over_jax": _speech_stages.stage_ratios(jax_s, torch_s)}
+
+
 def _torch_training(name, variables, device, batch):
     """A fresh PyTorch twin in training mode (the inference twin's weights stay as they
     are), its SGD optimiser, the loss and the step's inputs."""
@@ -544,12 +555,17 @@ def main() -> None:
             except Exception as e:  # noqa: BLE001
                 failure("training", name, batch, e)
                 continue
+            stages = _training_stages(name, variables, device, batch, preset["repeat"])
             training.append(_best_training({
                 "model": name, "batch": batch, "jax_step_s": t_jax, "torch_step_s": t_torch,
                 "torch_compiled_step_s": None,
-                "torch_compiled": _not_compiled(plan, batch, "train_batches")}))
+                "torch_compiled": _not_compiled(plan, batch, "train_batches"),
+                "stages": stages}))
             print(f"train {name:15s} batch {batch:5d}: jax {1000 * t_jax:8.1f} ms/step, "
-                  f"torch eager {1000 * t_torch:8.1f} ms/step", flush=True)
+                  f"torch eager {1000 * t_torch:8.1f} ms/step; stages (ms) "
+                  + ", ".join(f"{side} {k[:-2]} {1000 * v:.1f}"
+                              for side in ("jax", "torch") for k, v in stages[side].items()),
+                  flush=True)
     save()
     if plan["enabled"]:
         def compiled_inference(r):

@@ -14,9 +14,13 @@ def get_config() -> config_dict.ConfigDict:
     c.world.gesture.demos_per_intention = 6
     c.world.gesture.ik_iterations = 60
     c.gesture.time_samples = 40
-    # 4 speakers (2 train, 1 dev, 1 test) x 20 words x 2 repetitions; two short epochs.
-    c.world.speech.speakers_per_gender = 2
+    # 4 speakers (2 train, 1 dev, 1 test) x 20 words x 2 repetitions in 2 styles, plus
+    # windows of 2 sentences each; two short epochs.
+    c.world.speech.female_speakers = 2
+    c.world.speech.male_speakers = 2
+    c.world.speech.styles_per_speaker = 2
     c.world.speech.repetitions = 2
+    c.world.speech.training_sentences = 2
     c.world.speech.noise_per_kind = 1
     c.world.speech.noise_seconds = 2.0
     c.speech.epochs = 2

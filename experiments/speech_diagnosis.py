@@ -69,7 +69,9 @@ def _voice_clips(config, split: str, rng, repetitions: int):
                                     "calibration_male_voices")}[split]
     c.female_voices, c[female] = list(c[female]), list(c.female_voices)
     c.male_voices, c[male] = list(c[male]), list(c.male_voices)
-    c.speakers_per_gender = min(len(c.female_voices), len(c.male_voices))
+    c.female_speakers, c.male_speakers = len(c.female_voices), len(c.male_voices)
+    c.styles_per_speaker = 1  # each voice as the sentences speak it
+    c.training_sentences = 0  # isolated words only
     c.repetitions = repetitions
     scenario = Scenario.from_dict(config.scenario)
     return (world_speech.synthesize_keywords(scenario, c, rng),
@@ -151,10 +153,10 @@ def main():
               "training_s": time.perf_counter() - start, "isolated": {}, "sentences": {}}
     split = speech.split_by_speaker(clips.speakers, tuple(config.speech.split))
     for name, index in (("keyword speakers, dev", 1), ("keyword speakers, test", 2)):
-        chosen = split == index
+        chosen = (split == index) & clips.isolated()
         result["isolated"][name] = _isolated(model, dataclasses.replace(
             clips, audio=clips.audio[chosen], words=clips.words[chosen],
-            speakers=clips.speakers[chosen]), scenario,
+            speakers=clips.speakers[chosen], in_sentence=None), scenario,
             world_speech.speaker_voices(config.world.speech, "keywords"))
     for i, group in enumerate(("test", "calibration")):
         held_out, voices = _voice_clips(config, group,

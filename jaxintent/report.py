@@ -118,14 +118,26 @@ def write_report(results, evaluation: SubsetEvaluation, dataset, classifiers, ou
 
 
 def _speech_line(speech: dict[str, Any]) -> list[str]:
-    """The keyword spotter's own accuracy (isolated words), beside its sentence accuracy."""
+    """The keyword spotter's own accuracy (isolated words and sentence windows), beside
+    its sentence accuracy, and where the gap between them was measured."""
     if "keyword_test_accuracy" not in speech:
         return []
+    windows = speech.get("sentence_window_test_accuracy")
+    pooling = speech.get("pool_temperature", 0.0)
     return [f"- keyword spotter {speech['model']}: accuracy on isolated words of "
             f"{speech['speakers']['test']} held-out speakers "
-            f"{speech['keyword_test_accuracy']:.3f} (dev {speech['dev_accuracy']:.3f}, "
-            f"best epoch {speech['best_epoch'] + 1} of {speech['epochs']}); the table's speech "
-            "row is per command sentence"]
+            f"{speech['keyword_test_accuracy']:.3f}"
+            + (f", on windows cut from their sentences {windows:.3f}"
+               if windows is not None else "")
+            + f" (dev {speech['dev_accuracy']:.3f}, best epoch {speech['best_epoch'] + 1} of "
+            f"{speech['epochs']}); the table's speech row is per command sentence, each "
+            "intention scored by "
+            + ("its keyword's best window" if not pooling
+               else f"the soft maximum (τ = {pooling:g}) over its keyword's windows"),
+            "- where sentence accuracy is lost (voices, carrier words, noise, window hop) is "
+            "measured in `results/diagnosis/speech` (`experiments/speech_diagnosis.py`), and "
+            "each training lever on validation and test sentences in "
+            "`results/diagnosis/speech/study` (`experiments/speech_study.py`)"]
 
 
 def _header(results) -> list[str]:

@@ -249,13 +249,16 @@ def test_speech_prefix_against_a_window_by_window_loop(speech_case, scenario):
     hop = 1600
     starts = list(range(0, len(x) - 16_000 + 1, hop)) + [len(x) - 16_000]
     heard = len(x) - int(0.5 * SAMPLE_RATE)
-    best = np.full(scenario.num_intentions, -np.inf)
+    rows = []
     for s in starts:
         if s + 16_000 > heard:
             continue
         features = speech.mfcc(jnp.asarray(x[s:s + 16_000] / 32768.0, jnp.float32))[None]
-        log_p = jax.nn.log_softmax(model.module.apply(model.variables, features))[0, 2:]
-        best = np.maximum(best, np.asarray(log_p))
+        rows.append(np.asarray(jax.nn.log_softmax(model.module.apply(model.variables,
+                                                                     features))[0, 2:]))
+    tau = config.pool_temperature  # the soft maximum over windows (the best one at 0)
+    best = (np.max(rows, axis=0) if tau == 0
+            else tau * np.log(np.sum(np.exp(np.array(rows) / tau), axis=0)))
     one = dataclasses.replace(episodes, labels=episodes.labels[:1], speech=Sentences(
         audio=(x,), texts=np.array([""]), speakers=np.array(["s"])))
     log_probs, available = speech.predict_prefix(model, one, scenario, config,

@@ -63,15 +63,18 @@ def _train(args) -> int:
         t0 = time.perf_counter()
         clips = world_speech.synthesize_keywords(scenario, config.world.speech,
                                                  np.random.default_rng(seed))
-        print(f"synthesised {len(clips.audio)} keyword clips in "
-              f"{time.perf_counter() - t0:.1f} s")
+        windows = int(np.sum(~clips.isolated()))
+        print(f"synthesised {len(clips.audio) - windows} keyword clips and {windows} "
+              f"sentence windows in {time.perf_counter() - t0:.1f} s")
     t0 = time.perf_counter()
     model = speech.fit(clips, scenario, config.speech, key=jax.random.key(seed),
                        progress=not args.quiet)
     r = model.record
     print(f"trained {model.name} in {time.perf_counter() - t0:.1f} s: dev accuracy "
           f"{r.dev_accuracy[r.best_epoch]:.3f} (epoch {r.best_epoch + 1} of "
-          f"{len(r.dev_accuracy)}), test-speaker keyword accuracy {r.test_accuracy:.3f}")
+          f"{len(r.dev_accuracy)}), test-speaker keyword accuracy {r.test_accuracy:.3f}"
+          + ("" if r.sentence_window_test_accuracy is None else
+             f", on their sentence windows {r.sentence_window_test_accuracy:.3f}"))
     print(f"wrote {speech.save(model, args.out)}")
     return 0
 

@@ -89,6 +89,11 @@ def check_keywords(c: KeywordClips, where: Where):
         raise ValueError(f"{where.source}: {where.ref('audio')}, {where.ref('words')} and "
                          f"{where.ref('speakers')} must have the same length, got "
                          f"{len(audio)}, {len(c.words)}, {len(c.speakers)}")
+    if c.in_sentence is not None:
+        within = np.asarray(c.in_sentence)
+        if within.dtype != bool or within.shape != (len(audio),):
+            raise ValueError(f"{where.of('in_sentence')}: expected [{len(audio)}] bool, got "
+                             f"{within.dtype} {within.shape}")
     noise = np.asarray(c.noise)
     if noise.dtype != np.int16 or noise.ndim != 2 or (len(noise) and noise.shape[1]
                                                         < SAMPLE_RATE):

@@ -31,11 +31,16 @@ from jaxintent.scenario import Scenario
 def write_keywords(k: KeywordClips, root: Path) -> dict[str, Any]:
     clips, noise = [], []
     count: dict[tuple[str, str], int] = {}
-    for audio, word, speaker in zip(k.audio, k.words, k.speakers, strict=True):
-        n = count[(speaker, word)] = count.get((speaker, word), -1) + 1
-        rel = f"speech/keywords/{_safe(speaker)}/{_safe(word)}-{n:02d}.wav"
+    for audio, word, speaker, within in zip(k.audio, k.words, k.speakers, ~k.isolated(),
+                                            strict=True):
+        # Windows cut from sentences are numbered per speaker (their words are phrases).
+        name = "(sentence)" if within else word
+        n = count[(speaker, name)] = count.get((speaker, name), -1) + 1
+        rel = (f"speech/keywords/{_safe(speaker)}/sentence-{n:03d}.wav" if within
+               else f"speech/keywords/{_safe(speaker)}/{_safe(word)}-{n:02d}.wav")
         _write_wav_file(root / rel, audio)
-        clips.append({"file": rel, "word": str(word), "speaker": str(speaker)})
+        clips.append({"file": rel, "word": str(word), "speaker": str(speaker),
+                      **({"in_sentence": True} if within else {})})
     kinds: dict[str, int] = {}
     for audio, kind in zip(k.noise, k.noise_kinds, strict=True):
         n = kinds[kind] = kinds.get(kind, -1) + 1
@@ -144,7 +149,7 @@ class Loader:
         where = "parts.keywords"
         clips = self._entry(entry, "clips", where)
         noise = self._entry(entry, "noise", where)
-        audio, words, speakers = [], [], []
+        audio, words, speakers, within = [], [], [], []
         for i, c in enumerate(clips):
             rel = self._file(c, f"{where}.clips[{i}]")
             a = read_wav(self.root / rel)
@@ -154,6 +159,11 @@ class Loader:
             audio.append(a)
             words.append(str(self._entry(c, "word", f"{where}.clips[{i}] ({rel})")))
             speakers.append(str(self._entry(c, "speaker", f"{where}.clips[{i}] ({rel})")))
+            flag = c.get("in_sentence", False)
+            if not isinstance(flag, bool):
+                raise ValueError(f"{self.root / 'manifest.json'}: {where}.clips[{i}] ({rel}): "
+                                 f"in_sentence must be true or false, got {flag!r}")
+            within.append(flag)
         noise_audio, kinds = [], []
         for i, n in enumerate(noise):
             rel = self._file(n, f"{where}.noise[{i}]")
@@ -171,7 +181,8 @@ class Loader:
             # Noise recordings of different lengths are cut to the shortest.
             noise=np.stack([a[:length] for a in noise_audio]) if noise_audio
             else np.zeros((0, SAMPLE_RATE), np.int16),
-            noise_kinds=np.asarray(kinds, dtype=str))
+            noise_kinds=np.asarray(kinds, dtype=str),
+            in_sentence=np.asarray(within, bool) if any(within) else None)
 
     def reaches(self, entry: dict, arrays=None, prefix: str = "", labels=None) -> Reaches:
         rel = self._file(entry, "parts.gesture")

@@ -5,6 +5,7 @@ Layout (every path relative to the dataset directory)::
     manifest.json                      format, version, scenario, sample rates, file index,
                                        provenance
     speech/keywords/<speaker>/<word>-<n>.wav   1 s keyword / unknown-word clips
+    speech/keywords/<speaker>/sentence-<n>.wav 1 s windows cut from spoken sentences
     speech/noise/<kind>-<n>.wav        background noise (≥ 1 s each)
     gesture.npz                        training reaches (human + robot demonstrations)
     gaze.npz                           training gaze recordings
@@ -191,8 +192,10 @@ def summary(d: Dataset) -> str:
     lines = [f"scenario: {d.scenario.num_intentions} intentions "
              f"({', '.join(d.scenario.intention_names)})"]
     if d.keywords is not None:
-        lines.append(f"speech: {len(d.keywords.audio)} keyword clips from "
-                     f"{len(set(d.keywords.speakers.tolist()))} speakers, "
+        windows = int(np.sum(~d.keywords.isolated()))
+        lines.append(f"speech: {len(d.keywords.audio) - windows} keyword clips "
+                     + (f"and {windows} sentence windows " if windows else "")
+                     + f"from {len(set(d.keywords.speakers.tolist()))} speakers, "
                      f"{len(d.keywords.noise)} noise recordings")
     if d.gesture is not None:
         lines.append(f"gesture: {len(d.gesture.human)} reaches with robot demonstrations")

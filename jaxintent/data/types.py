@@ -31,6 +31,9 @@ class KeywordClips:
       noise: [B, L] int16 background-noise recordings (L ≥ 16000), used for the
         "silence" class and mixed into training clips.
       noise_kinds: [B] str, e.g. "white", "pink", "hum", "babble".
+      in_sentence: [N] bool or None: True for a window cut from a spoken sentence (a
+        keyword amid its carrier words, or carrier words alone, whose ``words`` then
+        name them), False for a word spoken alone; None when every clip is isolated.
     """
 
     audio: np.ndarray
@@ -38,10 +41,19 @@ class KeywordClips:
     speakers: np.ndarray
     noise: np.ndarray
     noise_kinds: np.ndarray
+    in_sentence: np.ndarray | None = None
+
+    def isolated(self) -> np.ndarray:
+        """[N] bool: the clips of a word spoken alone."""
+        if self.in_sentence is None:
+            return np.ones(len(self.audio), bool)
+        return ~np.asarray(self.in_sentence, bool)
 
     def __repr__(self) -> str:
         return _short(self, lambda: (
-            f"{_count(len(self.audio), 'clip')} {_shape(self.audio)} of "
+            f"{_count(len(self.audio), 'clip')} {_shape(self.audio)} "
+            + (f"({int(np.sum(~self.isolated()))} cut from sentences) "
+               if self.in_sentence is not None else "") + "of "
             f"{_count(len(set(np.asarray(self.words).tolist())), 'word')}, "
             f"{_count(len(set(np.asarray(self.speakers).tolist())), 'speaker')} "
             f"({_names(self.speakers)}), "

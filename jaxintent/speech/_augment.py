@@ -16,6 +16,7 @@ class Augmentation(NamedTuple):
     noise_max_gain: float
     context_prob: float
     context_shift: tuple[int, int]  # samples
+    warp: tuple[float, float] = (1.0, 1.0)  # VTLP factor range (see ``mfcc``'s ``warp``)
 
 
 def augment(clip, silent, left, right, noise, key, augmentation: Augmentation):

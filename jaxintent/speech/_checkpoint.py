@@ -31,6 +31,7 @@ def save(model: SpeechModel, path: str | Path) -> Path:
     payload = {
         "format": FORMAT, "name": model.name, "labels": list(model.labels),
         "intentions": list(model.intentions), "window_hop": model.window_hop,
+        "pool_temperature": model.pool_temperature,
         "record": {k: list(v) if isinstance(v, tuple) else v for k, v in record.items()},
         "variables": serialization.to_state_dict(jax.device_get(model.variables)),
     }
@@ -58,8 +59,14 @@ def load(path: str | Path) -> SpeechModel:
     record = TrainingRecord(
         train_loss=tuple(r["train_loss"]), dev_accuracy=tuple(r["dev_accuracy"]),
         best_epoch=int(r["best_epoch"]), test_accuracy=float(r["test_accuracy"]),
-        speakers=tuple(tuple(s) for s in r["speakers"]))
+        speakers=tuple(tuple(s) for s in r["speakers"]),
+        sentence_window_test_accuracy=_optional(r.get("sentence_window_test_accuracy")))
     return SpeechModel(variables=jax.tree.map(jnp.asarray, payload["variables"]),
                        name=payload["name"], labels=tuple(payload["labels"]),
                        intentions=tuple(payload["intentions"]),
-                       window_hop=int(payload["window_hop"]), record=record)
+                       window_hop=int(payload["window_hop"]), record=record,
+                       pool_temperature=float(payload.get("pool_temperature", 0.0)))
+
+
+def _optional(value) -> float | None:
+    return None if value is None else float(value)

@@ -24,21 +24,28 @@ def mel_filterbank(sample_rate: int = SAMPLE_RATE, n_fft: int = N_FFT, n_mels: i
     Returns:
       [n_mels, n_fft // 2 + 1] float64 weights on the ``rfft`` bins.
     """
+    edges = _mel_edges(n_mels, fmin, fmax)
+    return _triangles(edges, np.fft.rfftfreq(n_fft, 1.0 / sample_rate), np)
+
+
+def _mel_edges(n_mels: int, fmin: float, fmax: float) -> np.ndarray:
+    """[n_mels + 2] band edges in Hz, equally spaced on Slaney's mel scale."""
     def hz_to_mel(f):
         f = np.asarray(f, dtype=np.float64)
         return np.where(f >= 1000.0, 15.0 + np.log(np.maximum(f, 1e-10) / 1000.0)
                         / (np.log(6.4) / 27.0), 3.0 * f / 200.0)
 
-    def mel_to_hz(m):
-        return np.where(m >= 15.0, 1000.0 * np.exp(np.log(6.4) / 27.0 * (m - 15.0)),
-                        200.0 * m / 3.0)
+    m = np.linspace(hz_to_mel(fmin), hz_to_mel(fmax), n_mels + 2)
+    return np.where(m >= 15.0, 1000.0 * np.exp(np.log(6.4) / 27.0 * (m - 15.0)),
+                    200.0 * m / 3.0)
 
-    edges = mel_to_hz(np.linspace(hz_to_mel(fmin), hz_to_mel(fmax), n_mels + 2))
-    bins = np.fft.rfftfreq(n_fft, 1.0 / sample_rate)
+
+def _triangles(edges: np.ndarray, bins, xp):
+    """[n_mels, bins] unit-area triangles between ``edges`` at frequencies ``bins``."""
     ramps = edges[:, None] - bins[None, :]
     lower = -ramps[:-2] / np.diff(edges)[:-1, None]
     upper = ramps[2:] / np.diff(edges)[1:, None]
-    weights = np.maximum(0.0, np.minimum(lower, upper))
+    weights = xp.maximum(0.0, xp.minimum(lower, upper))
     return weights * (2.0 / (edges[2:] - edges[:-2]))[:, None]
 
 
@@ -64,7 +71,21 @@ def num_frames(num_samples: int) -> int:
     return 1 + num_samples // HOP
 
 
-def mfcc(waveform: jnp.ndarray, sample_rate: int = SAMPLE_RATE) -> jnp.ndarray:
+def warped_filterbank(warp) -> jnp.ndarray:
+    """:func:`mel_filterbank` on a frequency axis scaled by ``warp`` (vocal-tract length
+    perturbation, Jaitly & Hinton 2013): bin frequency f is read as ``warp · f``, so
+    ``warp > 1`` moves formants down the mel bands as a longer vocal tract would.
+    ``warp = 1`` is ``mel_filterbank().T``. Traceable in ``warp``.
+
+    Returns:
+      [n_fft // 2 + 1, 40] float32 weights.
+    """
+    edges = _mel_edges(N_MELS, FMIN, FMAX).astype(np.float32)
+    bins = jnp.asarray(np.fft.rfftfreq(N_FFT, 1.0 / SAMPLE_RATE), jnp.float32) * warp
+    return _triangles(edges, bins, jnp).T
+
+
+def mfcc(waveform: jnp.ndarray, sample_rate: int = SAMPLE_RATE, *, warp=None) -> jnp.ndarray:
     """MFCCs of one mono waveform, with Honk's settings.
 
     Power spectrogram of periodic-Hann frames (n_fft 480, hop 160, centred: the signal is
@@ -79,6 +100,8 @@ def mfcc(waveform: jnp.ndarray, sample_rate: int = SAMPLE_RATE) -> jnp.ndarray:
       waveform: [T] samples; integer PCM is scaled by 1/32768, floats are taken as
         already in [-1, 1] (as ``librosa.load`` returns them).
       sample_rate: must be 16000 (the filterbank and frame sizes are Honk's for 16 kHz).
+      warp: ``None`` for Honk's filterbank, or a (traced) frequency-warp factor for
+        training-time vocal-tract length perturbation (:func:`warped_filterbank`).
 
     Returns:
       [1 + T // 160, 40] float32 coefficients (101 frames for one second).
@@ -108,7 +131,7 @@ def mfcc(waveform: jnp.ndarray, sample_rate: int = SAMPLE_RATE) -> jnp.ndarray:
     framed = jnp.concatenate([blocks[j:j + frames] for j in range(N_FFT // HOP)], axis=-1)
     spectrum = jnp.fft.rfft(framed * _WINDOW[None, :], axis=-1)
     power = jnp.square(spectrum.real) + jnp.square(spectrum.imag)
-    mel = power @ _MEL
+    mel = power @ (_MEL if warp is None else warped_filterbank(warp))
     positive = mel > 0
     log_mel = jnp.where(positive, jnp.log(jnp.where(positive, mel, 1.0)), 0.0)
     return log_mel @ _DCT

@@ -58,7 +58,7 @@ class Res8(nn.Module):
         def conv(x):
             return nn.relu(nn.Conv(self.maps, (3, 3), padding="SAME", use_bias=False)(x))
 
-        x = nn.avg_pool(conv(features[..., None]), self.pool, strides=self.pool)
+        x = _mean_pool(conv(features[..., None]), self.pool)
         residual = x
         for i in range(1, self.layers + 1):
             x = conv(x)
@@ -68,6 +68,18 @@ class Res8(nn.Module):
             x = nn.BatchNorm(use_running_average=not train, use_bias=False, use_scale=False,
                              momentum=0.9, epsilon=1e-5)(x)
         return nn.Dense(self.num_labels)(x.mean(axis=(1, 2)))
+
+
+def _mean_pool(x: jnp.ndarray, window: tuple[int, int]) -> jnp.ndarray:
+    """``nn.avg_pool(x, window, strides=window)`` (VALID) as a crop, reshape and mean.
+
+    The same numbers; XLA:CPU differentiates the reshape far faster than the
+    ``reduce_window`` that ``avg_pool`` lowers to (about a tenth of a res8 training step).
+    """
+    b, t, f, c = x.shape
+    pt, pf = window
+    x = x[:, :t // pt * pt, :f // pf * pf]
+    return x.reshape(b, t // pt, pt, f // pf, pf, c).mean(axis=(2, 4))
 
 
 MODELS = {

@@ -20,31 +20,37 @@ from jaxintent.speech._types import CLIP, SPECIAL_LABELS, SpeechModel, samples
 
 def predict_log_proba(model: SpeechModel, waveform: np.ndarray, *,
                       sample_rate: int = SAMPLE_RATE, window_hop: int | None = None,
-                      ) -> jnp.ndarray:
+                      pool_temperature: float | None = None) -> jnp.ndarray:
     """The intention distribution of one command sentence.
 
     The sentence is cut into one-second windows every ``window_hop`` samples (the last
     window ends with the sentence, so its tail is never skipped); all windows go through
     MFCC and the network in one batched call. For each intention k the score is its
-    keyword's best window, ``s_k = max_w p(keyword_k | window w)``, and the result is
-    ``log(s_k / sum_j s_j)``. Silence and unknown probability mass is dropped before
-    renormalising: a sentence without any keyword still gets a distribution over
-    intentions, flat only as far as its keyword scores are equal; the spotter never
-    says "no intention". A sentence shorter than one second is zero-padded (centred) to
-    one window. :func:`predict_prefix` spots the same windows as audio arrives.
+    keyword's best window, ``s_k = max_w p(keyword_k | window w)`` (the paper's rule;
+    with a pool temperature τ > 0 the soft maximum ``τ log Σ_w p(keyword_k | w)^(1/τ)``),
+    and the result is ``log(s_k / sum_j s_j)``. Silence and unknown probability mass is
+    dropped before renormalising: a sentence without any keyword still gets a
+    distribution over intentions, flat only as far as its keyword scores are equal; the
+    spotter never says "no intention". A sentence shorter than one second is zero-padded
+    (centred) to one window. :func:`predict_prefix` spots the same windows as audio
+    arrives.
 
     Args:
       model: a trained ``SpeechModel``.
       waveform: [T] mono samples at 16 kHz, int16 PCM or float in [-1, 1].
       sample_rate: the waveform's rate; anything but 16000 is an error.
       window_hop: samples between windows; ``None`` uses ``model.window_hop``.
+      pool_temperature: τ ≥ 0 (0: the best window); ``None`` uses the model's.
 
     Returns:
       [K] log-probabilities over the model's intentions.
     """
     x = _check_waveform(waveform, sample_rate)
+    tau = _check_temperature(model.pool_temperature if pool_temperature is None
+                             else pool_temperature)
     padded, valid = _bucketed(_windows(x, window_hop or model.window_hop))
-    return _spot(model.module, model.variables, jnp.asarray(padded), jnp.asarray(valid))
+    return _spot(model.module, model.variables, jnp.asarray(padded), jnp.asarray(valid),
+                 temperature=tau)
 
 
 def predict_episodes(model: SpeechModel, episodes: Episodes, scenario: Scenario,
@@ -55,7 +61,7 @@ def predict_episodes(model: SpeechModel, episodes: Episodes, scenario: Scenario,
       model: a trained ``SpeechModel`` for this scenario's intentions.
       episodes: the test set; its ``speech`` holds one sentence per episode.
       scenario: must have the intentions the model was trained for.
-      config: the speech section (uses ``window_hop_ms``).
+      config: the speech section (uses ``window_hop_ms`` and ``pool_temperature``).
 
     Returns:
       ``(log_probs [E, K], available [E] bool)``. A sentence that is empty, not mono or
@@ -70,7 +76,8 @@ def predict_episodes(model: SpeechModel, episodes: Episodes, scenario: Scenario,
     for waveform in episodes.speech.audio:
         x = np.asarray(waveform)
         usable = _usable(x)
-        rows.append(predict_log_proba(model, x, window_hop=hop) if usable
+        rows.append(predict_log_proba(model, x, window_hop=hop,
+                                      pool_temperature=config.pool_temperature) if usable
                     else jnp.full((k,), UNAVAILABLE, jnp.float32))
         available.append(usable)
     return jnp.stack(rows) if rows else jnp.zeros((0, k)), jnp.asarray(available, bool)
@@ -85,15 +92,16 @@ def prefix_keyword_scores(model: SpeechModel, episodes: Episodes, scenario: Scen
     samples, the last ending with the sentence); each is scored once and completes at its
     last sample. Cut f of episode e hears the sentence's first
     ``len - before_end[e, f] * 16000`` samples (the sentence ends when the episode does),
-    and ``s_k`` is the maximum of ``log p(keyword_k | window)`` over the windows complete
-    by then, so it never decreases as audio arrives. A sentence of at most one second is
-    one zero-padded window, complete when the sentence ends.
+    and ``s_k`` pools ``log p(keyword_k | window)`` over the windows complete by then as
+    :func:`predict_log_proba` does (the maximum, or the soft maximum at
+    ``pool_temperature`` τ > 0), so it never decreases as audio arrives. A sentence of at
+    most one second is one zero-padded window, complete when the sentence ends.
 
     Args:
       model: a trained ``SpeechModel`` for this scenario's intentions.
       episodes: the test set; its ``speech`` holds one sentence per episode.
       scenario: must have the intentions the model was trained for.
-      config: the speech section (uses ``window_hop_ms``).
+      config: the speech section (uses ``window_hop_ms`` and ``pool_temperature``).
       before_end: [E, F] seconds before the end of each episode (>= 0; ``inf`` is before
         the start).
 
@@ -135,7 +143,8 @@ def prefix_keyword_scores(model: SpeechModel, episodes: Episodes, scenario: Scen
                          for n, row in zip(lengths, b, strict=True)]
                         ) if len(audio) else np.zeros(b.shape, np.int32)
     best, available = _completed_best(jnp.asarray(score), jnp.asarray(end),
-                                      jnp.asarray(observed, np.int32))
+                                      jnp.asarray(observed, np.int32),
+                                      _check_temperature(config.pool_temperature))
     return jnp.where(available[..., None], best, UNAVAILABLE), available
 
 
@@ -163,6 +172,21 @@ def _check_intentions(model: SpeechModel, scenario: Scenario) -> None:
     if tuple(model.intentions) != scenario.intention_names:
         raise ValueError(f"speech model was trained for intentions {list(model.intentions)}, "
                          f"but the scenario has {list(scenario.intention_names)}")
+
+
+def _check_temperature(tau) -> float:
+    tau = float(tau)
+    if not (np.isfinite(tau) and tau >= 0):
+        raise ValueError(f"speech: pool_temperature must be a finite number ≥ 0 (0: the best "
+                         f"window), got {tau}")
+    return tau
+
+
+def _pool(scores, temperature: float, axis: int):
+    """Each keyword's sentence score from its window scores (``-inf``: no window)."""
+    if temperature == 0:
+        return jnp.max(scores, axis=axis, initial=-jnp.inf)
+    return temperature * jax.nn.logsumexp(scores / temperature, axis=axis)
 
 
 def _usable(x: np.ndarray) -> bool:
@@ -268,17 +292,17 @@ def window_log_probs(model: SpeechModel, waveform: np.ndarray, *,
     return _window_ends(len(x), hop), np.asarray(log_probs)[:len(windows)]
 
 
-@functools.partial(jax.jit, static_argnames="model")
-def _spot(model: nn.Module, variables, windows, valid):
-    """Best window per keyword, renormalised over intentions: [K] log-probabilities."""
+@functools.partial(jax.jit, static_argnames=("model", "temperature"))
+def _spot(model: nn.Module, variables, windows, valid, *, temperature: float):
+    """Pooled windows per keyword, renormalised over intentions: [K] log-probabilities."""
     keyword = jnp.where(valid[:, None], _keyword_log_probs(model, variables, windows), -jnp.inf)
-    best = jnp.max(keyword, axis=0)
+    best = _pool(keyword, temperature, axis=0)
     return best - jax.nn.logsumexp(best)
 
 
-@jax.jit
-def _completed_best(scores, ends, observed):
-    """Best score per keyword over the windows complete at each cut.
+@functools.partial(jax.jit, static_argnames="temperature")
+def _completed_best(scores, ends, observed, temperature: float):
+    """Pooled score per keyword over the windows complete at each cut (``_pool``).
 
     Args:
       scores: [E, W, K] keyword log-probabilities of each window.
@@ -290,8 +314,7 @@ def _completed_best(scores, ends, observed):
       complete.
     """
     complete = ends[:, None, :] <= observed[:, :, None]                 # [E, F, W]
-    best = jnp.max(jnp.where(complete[..., None], scores[:, None], -jnp.inf), axis=2,
-                   initial=-jnp.inf)
+    best = _pool(jnp.where(complete[..., None], scores[:, None], -jnp.inf), temperature, axis=2)
     return best, jnp.any(complete, axis=-1)
 
 

@@ -20,6 +20,14 @@ from tqdm.auto import tqdm
 from jaxintent.data.types import SAMPLE_RATE, KeywordClips
 from jaxintent.scenario import Scenario
 from jaxintent.speech._augment import Augmentation, augment
+from jaxintent.speech._examples import (
+    _accuracy,
+    _compose,
+    _eval_set,
+    _features,
+    _Pool,
+    _restricted,
+)
 from jaxintent.speech._mfcc import N_MFCC, mfcc, num_frames
 from jaxintent.speech._models import make_model
 from jaxintent.speech._types import (
@@ -36,7 +44,7 @@ def default_config() -> config_dict.ConfigDict:
     """Hyper-parameters of the speech modality, each with the reason for its value."""
     c = config_dict.ConfigDict()
     c.model = "res8-narrow"       # Honk's smallest accurate model: trains in minutes on a CPU
-    c.epochs = 25                 # dev accuracy plateaus after ~15 epochs on the default set
+    c.epochs = 25                 # 20 lost on validation sentences (the speech study)
     c.batch_size = 64             # Honk
     # SGD with momentum and L2, lr / 10 twice: Honk's res8 recipe (0.1, 0.01, 0.001). Honk
     # decays at 1/3 and 2/3 of ~9000 steps; with ~600 steps here the loss is still falling
@@ -54,11 +62,20 @@ def default_config() -> config_dict.ConfigDict:
     # shifted so that its word lies at the window's edge; 0 gives Honk's recipe.
     c.context_prob = 0.5
     c.context_shift_ms = (300.0, 600.0)
+    # Not in Honk: vocal-tract length perturbation (Jaitly & Hinton 2013), each training
+    # clip's MFCCs taken on a frequency axis scaled by a factor uniform in this range;
+    # (1, 1) is off: (0.9, 1.1) lost to no warp on validation sentences with 36 training
+    # sentences per speaker (experiments/speech_study.py).
+    c.vtlp_warp = (1.0, 1.0)
     c.silence_fraction = 0.15     # the paper: silence and unknown 15 % of the data each
     c.unknown_fraction = 0.15
     c.split = (0.8, 0.1, 0.1)     # train/dev/test speakers, by hash of the speaker id
     c.eval_batch_size = 256       # windows/clips per inference call (fixed: one compile)
     c.window_hop_ms = 100.0       # sentence spotting: 1 s windows every 100 ms
+    # How a keyword's window scores become its sentence score: 0 takes the best window
+    # (the paper's rule); τ > 0 the soft maximum τ·log Σ_w p^(1/τ). 0.5 was chosen over
+    # 0 and 1 on validation sentences (experiments/speech_study.py).
+    c.pool_temperature = 0.5
     return c
 
 
@@ -140,16 +157,20 @@ def split_by_speaker(speakers: Sequence[str], fractions: Sequence[float] = (0.8,
 
 def fit(clips: KeywordClips, scenario: Scenario, config: config_dict.ConfigDict, *,
         key: jax.Array, progress: bool = False) -> SpeechModel:
-    """Trains a keyword spotter on isolated words, keeping the best dev checkpoint.
+    """Trains a keyword spotter on words alone and in sentences, keeping the best dev one.
 
-    Labels are silence, unknown (any word that is no keyword) and one per keyword.
-    Speakers are split 80/10/10 with ``split_by_speaker``. Each epoch uses every
-    training keyword clip, plus unknown clips and silence examples drawn afresh so that
+    Labels are silence, unknown (any word that is no keyword, carrier words of a
+    sentence included) and one per keyword. Speakers are split 80/10/10 with
+    ``split_by_speaker``. Each epoch uses every training keyword clip (isolated or cut
+    from a sentence), plus unknown clips and silence examples drawn afresh so that
     each makes up ``unknown_fraction`` / ``silence_fraction`` of the epoch. A training
     clip is shifted by up to ±``time_shift_ms`` and, with probability ``noise_prob``
     (always for silence), gets a random second of a noise recording at a gain uniform in
-    [0, ``noise_max_gain``]. Dev and test clips are clean; their silence examples are
-    noise at a random gain, drawn once.
+    [0, ``noise_max_gain``]; neighbouring words (``context_prob``) come from isolated
+    unknown clips. Dev and test clips are clean; their silence examples are noise at a
+    random gain, drawn once. The dev set (model selection) holds the dev speakers'
+    isolated and sentence clips; the record keeps test accuracy on isolated clips and on
+    sentence windows apart.
 
     Args:
       clips: keyword clips and noise recordings.
@@ -161,7 +182,7 @@ def fit(clips: KeywordClips, scenario: Scenario, config: config_dict.ConfigDict,
     Returns:
       The trained ``SpeechModel`` with its ``TrainingRecord``.
     """
-    audio, noise, label, split = _check_clips(clips, scenario, config)
+    audio, noise, label, split, isolated = _check_clips(clips, scenario, config)
     if not 0 <= config.silence_fraction + config.unknown_fraction < 1:
         raise ValueError("speech: silence_fraction + unknown_fraction must lie in [0, 1), got "
                          f"{config.silence_fraction} + {config.unknown_fraction}")
@@ -172,13 +193,17 @@ def fit(clips: KeywordClips, scenario: Scenario, config: config_dict.ConfigDict,
     pools = [_Pool(np.flatnonzero((split == s) & (label > unknown)),
                    np.flatnonzero((split == s) & (label == unknown)), label) for s in range(3)]
     dev = _eval_set(k_dev, audio, noise, pools[1], config)
-    test = _eval_set(k_test, audio, noise, pools[2], config)
+    test = _eval_set(k_test, audio, noise, _restricted(pools[2], isolated), config)
+    in_sentence = np.flatnonzero((split == 2) & ~isolated)
+    test_windows = (_features(audio[in_sentence] / np.float32(32768.0), config.eval_batch_size),
+                    label[in_sentence])
     steps_per_epoch = len(_compose(k_train, *pools[0], config)[0]) // config.batch_size
     if steps_per_epoch == 0:
         raise ValueError(f"speech: fewer training examples than one batch "
                          f"({config.batch_size}); lower speech.batch_size")
     state = _init_state(model, k_init, steps_per_epoch * config.epochs, config)
-    data, augmentation = _training_data(audio, noise, pools[0].unknown, config)
+    data, augmentation = _training_data(audio, noise,
+                                        pools[0].unknown[isolated[pools[0].unknown]], config)
 
     losses, dev_acc, best, best_acc, best_epoch = [], [], None, -1.0, 0
     bar = tqdm(total=steps_per_epoch * config.epochs, desc=f"speech {config.model}",
@@ -194,26 +219,15 @@ def fit(clips: KeywordClips, scenario: Scenario, config: config_dict.ConfigDict,
         bar.set_postfix(loss=f"{losses[-1]:.3f}", dev_acc=f"{dev_acc[-1]:.3f}")
     bar.close()
     speakers = tuple(tuple(sorted(set(clips.speakers[split == s].tolist()))) for s in range(3))
-    record = TrainingRecord(tuple(losses), tuple(dev_acc), best_epoch,
-                            _accuracy(model, best, *test, config.eval_batch_size), speakers)
+    record = TrainingRecord(
+        tuple(losses), tuple(dev_acc), best_epoch,
+        _accuracy(model, best, *test, config.eval_batch_size), speakers,
+        _accuracy(model, best, *test_windows, config.eval_batch_size)
+        if len(in_sentence) else None)
     return SpeechModel(variables=best, name=config.model, labels=labels,
                        intentions=scenario.intention_names,
-                       window_hop=samples(config.window_hop_ms), record=record)
-
-
-class _Pool(NamedTuple):
-    """One split's examples, by kind (indices into the clips)."""
-
-    keywords: np.ndarray  # [n_k] clips of a keyword
-    unknown: np.ndarray   # [n_u] clips of another word
-    label: np.ndarray     # [N] every clip's label
-
-
-def _eval_set(key, audio, noise, pool: _Pool, config) -> tuple[np.ndarray, np.ndarray]:
-    """A dev or test set, drawn once: MFCC features [n, frames, 40] and labels [n]."""
-    index, silent, y = _compose(key, *pool, config)
-    return _features(_clean_examples(audio, noise, index, silent, key, config),
-                     config.eval_batch_size), y
+                       window_hop=samples(config.window_hop_ms), record=record,
+                       pool_temperature=float(config.pool_temperature))
 
 
 def _init_state(model: nn.Module, key, total_steps: int, config) -> TrainState:
@@ -246,9 +260,18 @@ def _training_data(audio, noise, unknown: np.ndarray, config):
     augmentation = Augmentation(
         samples(config.time_shift_ms), float(config.noise_prob), float(config.noise_max_gain),
         float(config.context_prob) if len(unknown) else 0.0,
-        tuple(samples(ms) for ms in config.context_shift_ms))
+        tuple(samples(ms) for ms in config.context_shift_ms),
+        _check_warp(config.vtlp_warp))
     context = jnp.asarray(unknown if len(unknown) else np.zeros(1, np.int64))
     return (jnp.asarray(audio), jnp.asarray(noise), context), augmentation
+
+
+def _check_warp(warp) -> tuple[float, float]:
+    low, high = map(float, warp)
+    if not 0.5 <= low <= high <= 2.0:
+        raise ValueError(f"speech.vtlp_warp must be (low, high) with 0.5 ≤ low ≤ high ≤ 2, "
+                         f"got {tuple(warp)}")
+    return low, high
 
 
 def _epoch(state: TrainState, data, pool: _Pool, key, steps: int,
@@ -268,7 +291,8 @@ def _epoch(state: TrainState, data, pool: _Pool, key, steps: int,
 
 
 def _check_clips(clips: KeywordClips, scenario: Scenario, config):
-    """Validates the clips; returns int16 audio and noise, labels [N] and splits [N]."""
+    """Validates the clips; returns int16 audio and noise, labels [N], splits [N] and
+    which clips are isolated words [N]."""
     audio = np.asarray(clips.audio)
     if audio.ndim != 2 or audio.shape[1] != CLIP:
         raise ValueError(f"keyword clips: audio must be [N, {CLIP}] (one second at "
@@ -293,40 +317,11 @@ def _check_clips(clips: KeywordClips, scenario: Scenario, config):
     missing = sorted(set(scenario.keywords) - set(words[split == 0].tolist()))
     if missing:
         raise ValueError(f"keyword clips: the training speakers never say {missing}")
-    return audio, noise, label, split
-
-
-def _host_rng(key: jax.Array) -> np.random.Generator:
-    return np.random.default_rng(np.asarray(jax.random.key_data(key)).tolist())
-
-
-def _compose(key, keyword_idx: np.ndarray, unknown_idx: np.ndarray, label: np.ndarray,
-             config):
-    """One epoch's (or eval set's) examples: clip index, is-silence flag, label.
-
-    All keyword clips, plus unknown clips (drawn without replacement while there are
-    enough) and silence examples, each ``*_fraction`` of the total.
-    """
-    rng = _host_rng(key)
-    keyword_share = 1.0 - config.silence_fraction - config.unknown_fraction
-    n_unknown = round(len(keyword_idx) * config.unknown_fraction / keyword_share)
-    n_silence = round(len(keyword_idx) * config.silence_fraction / keyword_share)
-    unknown = rng.choice(unknown_idx, n_unknown, replace=len(unknown_idx) < n_unknown) \
-        if len(unknown_idx) else np.zeros(0, np.int64)
-    index = np.concatenate([keyword_idx, unknown, np.zeros(n_silence, np.int64)])
-    silent = np.arange(len(index)) >= len(keyword_idx) + len(unknown)
-    return index, silent, np.where(silent, 0, label[index]).astype(np.int32)
-
-
-def _clean_examples(audio, noise, index, silent, key, config) -> np.ndarray:
-    """Dev/test waveforms [n, T]: clean clips, and silence as noise at a random gain."""
-    rng = _host_rng(jax.random.fold_in(key, 1))
-    waves = audio[index] / 32768.0
-    for i in np.flatnonzero(silent):
-        which, start = rng.integers(len(noise)), rng.integers(noise.shape[1] - CLIP + 1)
-        waves[i] = rng.uniform(0, config.noise_max_gain) * noise[which, start:start + CLIP] \
-            / 32768.0
-    return waves.astype(np.float32)
+    if clips.in_sentence is not None and (np.asarray(clips.in_sentence).dtype != bool or np.shape(
+            clips.in_sentence) != (len(audio),)):
+        raise ValueError(f"keyword clips: in_sentence must be [{len(audio)}] bool, got "
+                         f"{np.asarray(clips.in_sentence).dtype} {np.shape(clips.in_sentence)}")
+    return audio, noise, label, split, clips.isolated()
 
 
 @functools.partial(jax.jit, static_argnames=("augmentation",), donate_argnames=("state",))
@@ -351,7 +346,13 @@ def _train_step(state: TrainState, audio, noise, context, index, silent, label, 
     clips = jax.vmap(augment, in_axes=(0, 0, 0, 0, None, 0, None))(
         audio[index] / 32768.0, silent, audio[neighbours[0]] / 32768.0,
         audio[neighbours[1]] / 32768.0, noise, keys, augmentation)
-    features = jax.vmap(mfcc)(clips)
+    low, high = augmentation.warp
+    if (low, high) == (1.0, 1.0):
+        features = jax.vmap(mfcc)(clips)
+    else:  # vocal-tract length perturbation: one frequency warp per clip
+        warps = jax.random.uniform(jax.random.fold_in(key, 7), (index.shape[0],),
+                                   minval=low, maxval=high)
+        features = jax.vmap(lambda x, w: mfcc(x, warp=w))(clips, warps)
 
     def loss_fn(params):
         logits, updates = state.apply_fn(
@@ -362,33 +363,3 @@ def _train_step(state: TrainState, audio, noise, context, index, silent, label, 
 
     (loss, batch_stats), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.params)
     return state.apply_gradients(grads=grads, batch_stats=batch_stats), loss
-
-
-@functools.partial(jax.jit, static_argnames="model")
-def _logits(model: nn.Module, variables, features):
-    return model.apply(variables, features, train=False)
-
-
-@jax.jit
-def _mfcc_batch(waves):
-    return jax.vmap(mfcc)(waves)
-
-
-def _batched(fn, x: np.ndarray, batch: int) -> np.ndarray:
-    """``fn`` over ``x`` in fixed-size batches (the last one zero-padded): one compile."""
-    out = []
-    for start in range(0, len(x), batch):
-        chunk = x[start:start + batch]
-        padded = np.concatenate([chunk, np.zeros((batch - len(chunk),) + chunk.shape[1:],
-                                                 chunk.dtype)])
-        out.append(np.asarray(fn(jnp.asarray(padded)))[:len(chunk)])
-    return np.concatenate(out) if out else np.zeros((0,))
-
-
-def _features(waves: np.ndarray, batch: int) -> np.ndarray:
-    return _batched(_mfcc_batch, waves, batch)
-
-
-def _accuracy(model, variables, features, labels, batch: int) -> float:
-    logits = _batched(functools.partial(_logits, model, variables), features, batch)
-    return float(np.mean(np.argmax(logits, axis=-1) == labels))

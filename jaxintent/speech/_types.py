@@ -26,8 +26,11 @@ class TrainingRecord(NamedTuple):
     train_loss: tuple[float, ...]     # [epochs] mean training loss
     dev_accuracy: tuple[float, ...]   # [epochs] accuracy on dev speakers (all labels)
     best_epoch: int                   # epoch whose parameters were kept (0-based)
-    test_accuracy: float              # accuracy on test speakers, best parameters
+    test_accuracy: float              # isolated words of test speakers, best parameters
     speakers: tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]  # train/dev/test
+    # Windows cut from the test speakers' sentences (keywords amid carrier words and the
+    # carrier words alone); None when the clips hold none.
+    sentence_window_test_accuracy: float | None = None
 
 
 @struct.dataclass
@@ -42,6 +45,9 @@ class SpeechModel:
       intentions: [K] intention names the keyword outputs stand for.
       window_hop: samples between sentence-spotting windows.
       record: what training measured.
+      pool_temperature: how each keyword's window scores become its sentence score: 0
+        takes the best window (the paper's rule), τ > 0 the soft maximum
+        ``τ log Σ_w p(keyword | w)^(1/τ)``.
     """
 
     variables: Any
@@ -50,6 +56,7 @@ class SpeechModel:
     intentions: tuple[str, ...] = struct.field(pytree_node=False)
     window_hop: int = struct.field(pytree_node=False)
     record: TrainingRecord = struct.field(pytree_node=False)
+    pool_temperature: float = struct.field(pytree_node=False, default=0.0)
 
     @property
     def module(self) -> nn.Module:
@@ -61,5 +68,7 @@ class SpeechModel:
         return {"model": self.name, "epochs": len(r.dev_accuracy), "best_epoch": r.best_epoch,
                 "dev_accuracy": r.dev_accuracy[r.best_epoch],
                 "keyword_test_accuracy": r.test_accuracy,
+                "sentence_window_test_accuracy": r.sentence_window_test_accuracy,
+                "pool_temperature": self.pool_temperature,
                 "speakers": dict(zip(("train", "dev", "test"), map(len, r.speakers),
                                      strict=True))}

@@ -19,8 +19,20 @@ _AUDIO_OUTPUT_SYNCHRONOUS = 2
 _INITIALIZE_DONT_EXIT = 0x8000
 _POS_CHARACTER = 1
 _RATE, _VOLUME, _PITCH, _RANGE = 1, 2, 3, 4
+_EVENT_LIST_TERMINATED, _EVENT_WORD, _EVENT_END = 0, 1, 5
+
+
+class _Event(ctypes.Structure):
+    """eSpeak NG's ``espeak_EVENT`` (speak_lib.h); ``sample`` counts samples spoken."""
+
+    _fields_ = [("type", ctypes.c_int), ("unique_identifier", ctypes.c_uint),
+                ("text_position", ctypes.c_int), ("length", ctypes.c_int),
+                ("audio_position", ctypes.c_int), ("sample", ctypes.c_int),
+                ("user_data", ctypes.c_void_p), ("id", ctypes.c_int64)]
+
+
 _SYNTH_CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.POINTER(ctypes.c_short), ctypes.c_int,
-                                   ctypes.c_void_p)
+                                   ctypes.POINTER(_Event))
 
 
 def speak(text: str, voice: str, *, pitch: float = 50, pitch_range: float = 50,
@@ -38,13 +50,35 @@ def speak(text: str, voice: str, *, pitch: float = 50, pitch_range: float = 50,
     Returns:
       [T] int16 samples at 22,050 Hz.
     """
+    return speak_words(text, voice, pitch=pitch, pitch_range=pitch_range, rate=rate,
+                       seed=seed)[0]
+
+
+def speak_words(text: str, voice: str, *, pitch: float = 50, pitch_range: float = 50,
+                rate: float = 175, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`speak`, with where each word was spoken (eSpeak's own word events).
+
+    Returns:
+      ``(samples [T] int16 at 22,050 Hz, spans [W, 2])``: for each word of ``text`` in
+      order, its first sample and the first sample of what follows it (the next word, or
+      the end of speech); a pause before the next word counts to the word.
+    """
     lib = ctypes.CDLL(espeakng_loader.get_library_path(), mode=ctypes.RTLD_LOCAL)
     chunks: list[np.ndarray] = []
+    starts: list[int] = []
+    end = [None]
 
     @_SYNTH_CALLBACK
-    def collect(wav, n, _events):
+    def collect(wav, n, events):
         if n > 0:
             chunks.append(np.ctypeslib.as_array(wav, (n,)).copy())
+        i = 0
+        while events[i].type != _EVENT_LIST_TERMINATED:
+            if events[i].type == _EVENT_WORD:
+                starts.append(events[i].sample)
+            elif events[i].type == _EVENT_END:
+                end[0] = events[i].sample
+            i += 1
         return 0
 
     try:
@@ -72,7 +106,9 @@ def speak(text: str, voice: str, *, pitch: float = 50, pitch_range: float = 50,
         lib.espeak_Terminate()
     finally:
         _unload(lib)
-    return np.concatenate(chunks) if chunks else np.zeros(0, np.int16)
+    audio = np.concatenate(chunks) if chunks else np.zeros(0, np.int16)
+    bounds = [*starts, len(audio) if end[0] is None else min(end[0], len(audio))]
+    return audio, np.stack([bounds[:-1], bounds[1:]], axis=-1).reshape(-1, 2).astype(np.int64)
 
 
 def _unload(lib: ctypes.CDLL) -> None:

@@ -75,8 +75,8 @@ def voice_variant(voice: str) -> str:
 def _speaker_groups(config, split: str) -> tuple[tuple[str, str, int], ...]:
     """(id prefix, voice-list field, number of speakers) per gender of one split."""
     if split == "keywords":
-        return (("f", "female_voices", config.speakers_per_gender),
-                ("m", "male_voices", config.speakers_per_gender))
+        return (("f", "female_voices", config.female_speakers),
+                ("m", "male_voices", config.male_speakers))
     _check_split(split)
     prefix, female, male = _HELD_OUT[split]
     return ((f"{prefix}f", female, len(config[female])),
@@ -85,10 +85,35 @@ def _speaker_groups(config, split: str) -> tuple[tuple[str, str, int], ...]:
 
 def _speakers(config, rng, split: str) -> list[_Voice]:
     """The speakers of one split with their prosody, drawn once from ``rng``."""
-    return [_Voice(speaker=speaker, voice=voice,
-                   pitch=rng.uniform(*config.pitch), pitch_range=rng.uniform(*config.pitch_range),
-                   rate=rng.uniform(*config.rate_wpm), level_dbfs=rng.uniform(*config.level_dbfs))
+    return [_style(speaker, voice, config, rng)
             for speaker, voice in speaker_voices(config, split).items()]
+
+
+def _keyword_speakers(config, rng) -> list[list[_Voice]]:
+    """Every keyword speaker's speaking styles, drawn once from ``rng``.
+
+    A keyword speaker keeps its voice variant (its vocal tract, which identifies it)
+    through ``styles_per_speaker`` styles, each with a prosody of its own (pitch, pitch
+    range, rate, level); the first style speaks in the voice's listed accent, the others
+    in an accent drawn from ``accents``. Training speakers thus span accents and
+    prosodies without sharing a variant with any held-out voice.
+    """
+    out = []
+    for speaker, voice in speaker_voices(config, "keywords").items():
+        variant = voice.partition("+")[2]
+        styles = [_style(speaker, voice, config, rng)]
+        for _ in range(config.styles_per_speaker - 1):
+            accent = config.accents[rng.integers(len(config.accents))]
+            styles.append(_style(speaker, f"{accent}+{variant}" if variant else accent,
+                                 config, rng))
+        out.append(styles)
+    return out
+
+
+def _style(speaker: str, voice: str, config, rng) -> _Voice:
+    return _Voice(speaker=speaker, voice=voice, pitch=rng.uniform(*config.pitch),
+                  pitch_range=rng.uniform(*config.pitch_range),
+                  rate=rng.uniform(*config.rate_wpm), level_dbfs=rng.uniform(*config.level_dbfs))
 
 
 def _check_split(split: str) -> None:
@@ -102,14 +127,18 @@ def _check_voices(config) -> None:
     for field in SPEAKER_VOICE_FIELDS:
         if not config[field]:
             raise ValueError(f"world speech config: {field} must name at least one voice")
-    if config.speakers_per_gender < 1:
-        raise ValueError("world speech config: speakers_per_gender must be ≥ 1")
-    for field in ("female_voices", "male_voices"):
-        if config.speakers_per_gender > len(config[field]):
+    for count, field in (("female_speakers", "female_voices"), ("male_speakers", "male_voices")):
+        if config[count] < 1:
+            raise ValueError(f"world speech config: {count} must be ≥ 1")
+        if config[count] > len(config[field]):
             raise ValueError(
-                f"world speech config: speakers_per_gender = {config.speakers_per_gender} "
-                f"exceeds the {len(config[field])} voices of {field}; every keyword "
-                "speaker needs a voice of its own (add voices or lower the count)")
+                f"world speech config: {count} = {config[count]} exceeds the "
+                f"{len(config[field])} voices of {field}; every keyword speaker needs a "
+                "voice of its own (add voices or lower the count)")
+    if config.styles_per_speaker < 1:
+        raise ValueError("world speech config: styles_per_speaker must be ≥ 1")
+    if config.styles_per_speaker > 1 and not config.accents:
+        raise ValueError("world speech config: styles_per_speaker > 1 needs accents")
     owner: dict[str, tuple[str, str]] = {}
     for field in SPEAKER_VOICE_FIELDS:
         for voice in config[field]:

@@ -17,9 +17,12 @@ from the generator's ``rng``: an utterance is a pure function of (text, voice, p
 range, rate, seed), and the same ``rng`` seed gives the same bytes. Every voice of every
 shipped config was checked to be deterministic this way (``tests/world``).
 
-Speakers and splits: keyword speakers are ``f00 …`` (female voices) and ``m00 …`` (male
-voices), ``speakers_per_gender`` of each; the keyword spotter splits them 80/10/10 into
-train/dev/test by the hash of the id. Command sentences are spoken only by held-out
+Speakers and splits: keyword speakers are ``f00 …`` (``female_speakers`` of the female
+voices) and ``m00 …`` (``male_speakers`` of the male voices), each talking in
+``styles_per_speaker`` styles (prosody and accent) with its own voice variant; they say
+the keywords and unknown words alone and, for sentence-aware training, command sentences
+cut into windows at eSpeak's word boundaries. The keyword spotter splits them 80/10/10
+into train/dev/test by the hash of the id. Command sentences are spoken only by held-out
 speakers, which never say a keyword clip: the test sentences by ``sf00, sf01, sm00, sm01``
 (``sentence_*_voices``), the calibration sentences by ``cf00, cf01, cm00, cm01``
 (``calibration_*_voices``), so the multimodal test set measures generalisation to speakers
@@ -35,41 +38,73 @@ import re
 
 import numpy as np
 from ml_collections import config_dict
-from scipy import signal
 
 from jaxintent.data.types import SAMPLE_RATE, KeywordClips, Sentences
 from jaxintent.scenario import Scenario
-from jaxintent.world._espeak import _ESPEAK_RATE, speak
+from jaxintent.world._espeak import speak  # noqa: F401 -- re-exported
+from jaxintent.world._signals import (  # noqa: F401 -- CLIP_SAMPLES, NOISE_KINDS re-exported
+    CLIP_SAMPLES,
+    NOISE_KINDS,
+    _fit_to_clip,
+    _noise_recordings,
+    _rms_db,
+    _scaled_noise,
+    _speak_aligned,
+    _speak_jittered,
+    _to_pcm,
+)
 from jaxintent.world._voices import (  # noqa: F401 -- public names re-exported here
     HELD_OUT_SPLITS,
     SPEAKER_VOICE_FIELDS,
     _check_split,
     _check_voices,
+    _keyword_speakers,
     _speakers,
     _Voice,
     speaker_voices,
     voice_variant,
 )
 
-CLIP_SAMPLES = SAMPLE_RATE  # one second
-NOISE_KINDS = ("white", "pink", "hum", "babble")
-_FULL_SCALE = 32_768.0
+# Keyword speakers' voices: eSpeak variants whose median F0 on "tomato" (default
+# pitch) measured 160-250 Hz (female) and 78-130 Hz (male), spread over the English
+# accents so that speakers differ in pronunciation as well as in voice. Left out:
+# variants of the held-out and babble voices below; near-copies within a family
+# (iven2-4, klatt2-6, edward2, Gene2, mike2, RicishayMax2-3: one of each is kept;
+# steph3, AnxiousAndy and anikaRobot copy a held-out or babble voice); whispering,
+# robotic and effect voices (whisper, croak, Demonic, robosoft*, UniRobot, Tweaky,
+# Mr serious, fast); and Reed, whose samples depend on what was spoken before even
+# from a fresh library (tests/world). Women's variants run out first: of eSpeak's 18,
+# 4 speak the test and calibration sentences and 4 talk in the babble.
+FEMALE_VOICES = ("en-us+f1", "en-us+f2", "en-gb-x-rp+f3", "en+f4", "en-us+f5",
+                 "en-gb-scotland+Andrea", "en-029+Annie", "en-us+belinda", "en-us-nyc+Nguyen")
+MALE_VOICES = ("en-us+m1", "en+m2", "en-gb-x-rp+m3", "en-us+m4", "en-gb-scotland+m5",
+               "en-us+m6", "en-029+m7", "en-us-nyc+Lee", "en+Alex", "en-gb-x-rp+adam",
+               "en-us+benjamin", "en-gb-x-gbclan+boris", "en+david", "en-029+Denis",
+               "en-us+Diogo", "en-gb-scotland+ed", "en-gb-x-rp+edward", "en-us+Gene",
+               "en+gustave", "en-gb-x-gbcwmd+Henrique", "en-us+ian", "en-us-nyc+iven",
+               "en+Jacky", "en-gb-x-rp+klatt", "en-029+Mario", "en-us+marcelo",
+               "en-gb-scotland+max", "en+Michael", "en-us+Mike", "en-gb-x-gbclan+miguel",
+               "en-us+norbert", "en+pablo", "en-gb-x-rp+paul", "en-us+pedro",
+               "en-us-nyc+quincy", "en-gb-x-gbcwmd+rob", "en-us+robert", "en-029+sandro",
+               "en+Storm", "en-gb-scotland+victor", "en-us+grandpa")
 
 
 def default_config() -> config_dict.ConfigDict:
     """World parameters for the simulated speakers, each with the reason for its value."""
     c = config_dict.ConfigDict()
-    # Voices: eSpeak variants whose median F0 on "tomato" (YIN, default pitch) measured
-    # 160-230 Hz (female) and 85-105 Hz (male), spread over five English accents so that
-    # speakers differ in pronunciation as well as in voice.
-    c.female_voices = ["en-us+f1", "en-us+f2", "en-gb-x-rp+f3", "en+f4", "en-us+f5",
-                       "en-gb-scotland+Andrea", "en-029+Annie", "en-us+belinda"]
-    c.male_voices = ["en-us+m1", "en+m2", "en-gb-x-rp+m3", "en-us+m4", "en-gb-scotland+m5",
-                     "en-us+m6", "en-029+m7", "en-us-nyc+Lee"]
-    # The world issue asks for at least 16 speakers, 8 of each gender. Keyword speaker i
-    # speaks with voice i: every speaker has a variant of its own, so a speaker-disjoint
-    # split of the clips is also voice-disjoint (more speakers need longer lists).
-    c.speakers_per_gender = 8
+    # Keyword speakers' voices (see FEMALE_VOICES, MALE_VOICES).
+    c.female_voices = list(FEMALE_VOICES)
+    c.male_voices = list(MALE_VOICES)
+    # Keyword speaker i of a gender speaks with voice i: every speaker has a variant of
+    # its own, so a speaker-disjoint split of the clips is also voice-disjoint. All the
+    # women's voices; men's about twice as many (the rest serve larger configs).
+    c.female_speakers = 9
+    c.male_speakers = 20
+    # Each keyword speaker talks in this many styles: prosody drawn per style, the first
+    # in the voice's own accent, the others in one of ``accents`` (same vocal tract).
+    c.styles_per_speaker = 3
+    c.accents = ["en", "en-us", "en-gb-x-rp", "en-gb-scotland", "en-029", "en-us-nyc",
+                 "en-gb-x-gbclan", "en-gb-x-gbcwmd"]
     # Held-out voices for the command sentences (never in a keyword clip): the test
     # sentences' and, apart from them, the calibration sentences' (fusion weights and gate
     # thresholds are fitted on speakers the test set does not contain either).
@@ -77,7 +112,16 @@ def default_config() -> config_dict.ConfigDict:
     c.sentence_male_voices = ["en-us+Andy", "en+travis"]
     c.calibration_female_voices = ["en-gb-scotland+grandma", "en-us+shelby"]
     c.calibration_male_voices = ["en-gb-x-rp+john", "en-us+Hugo"]
-    c.repetitions = 10  # per speaker and word, as the world issue asks
+    # Per speaker and word. The world issue asked for 10 with 16 speakers; 30 speakers in
+    # 3 styles at 5 cost the same synthesis time and span far more of the voice space.
+    c.repetitions = 5
+    # Command sentences of the keyword speakers (each intention's templates in turn),
+    # cut into one-second windows for sentence-aware training: the window centred on the
+    # keyword is a keyword clip heard within a sentence, the windows just before and
+    # after it (where there is enough speech) are "unknown" clips of the carrier words.
+    # 36 was chosen on validation sentences over 18 (experiments/speech_study.py).
+    c.training_sentences = 36
+    c.carrier_min_s = 0.25  # speech a carrier window must hold
     # Per-speaker draws (uniform in the range). eSpeak's pitch and range are 0-100 with
     # 50 the voice's own; ±15 moves F0 by about ±20 %, within one gender's spread.
     c.pitch = (35, 65)
@@ -123,35 +167,42 @@ def default_config() -> config_dict.ConfigDict:
 
 def synthesize_keywords(scenario: Scenario, config: config_dict.ConfigDict,
                         rng: np.random.Generator) -> KeywordClips:
-    """Isolated keywords and unknown words from every keyword speaker, plus noise.
+    """Keywords and unknown words from every keyword speaker, alone and in sentences.
 
     Assumptions: each word is spoken alone (no carrier phrase), trimmed of eSpeak's
     leading/trailing silence and centred in exactly one second (a word longer than a
     second, which the default rates never produce, is cut to its central second); its
-    RMS is the speaker's level ± jitter; each clip carries a noise floor (white, pink or
-    hum) at ``keyword_snr_db``. Noise recordings are independent of the clips.
+    RMS is the speaker's level ± jitter; repetitions take the speaker's styles in turn;
+    each clip carries a noise floor (white, pink or hum) at ``keyword_snr_db``. Besides,
+    each speaker says ``training_sentences`` command sentences (intentions in turn, a
+    random template and style each) in the same room, from which the one-second windows
+    centred on the keyword, and just before and after it where they hold at least
+    ``carrier_min_s`` of speech, are cut at eSpeak's own word boundaries: the keyword
+    window carries the keyword, a carrier window the carrier words it covers (an unknown
+    word to the spotter). Noise recordings are independent of the clips.
 
     Args:
-      scenario: supplies the keywords and ``unknown_words``.
+      scenario: supplies the keywords, ``unknown_words`` and the sentence templates.
       config: ``default_config()``-shaped world speech section.
       rng: the only source of randomness.
 
     Returns:
-      ``KeywordClips`` with ``speakers_per_gender * 2 * repetitions * n_words`` clips,
-      ordered by speaker, word, repetition; ``noise`` is
+      ``KeywordClips`` with ``(female_speakers + male_speakers) * repetitions * n_words``
+      isolated clips, ordered by speaker, word, repetition, then the sentence windows
+      (``in_sentence`` True), ordered by speaker and sentence; ``noise`` is
       ``[len(noise_kinds) * noise_per_kind, noise_seconds * 16000]``.
     """
     _check_config(config, scenario)
     words = scenario.keywords + tuple(scenario.unknown_words)
-    voices = _speakers(config, rng, "keywords")
-    audio, spoken, speakers = [], [], []
-    for v in voices:
+    speakers = _keyword_speakers(config, rng)
+    audio, spoken, who = [], [], []
+    for styles in speakers:
         for word in words:
-            for _ in range(config.repetitions):
-                speech = _speak_jittered(word, v, config, rng)
-                audio.append(_fit_to_clip(speech))
+            for r in range(config.repetitions):
+                audio.append(_fit_to_clip(_speak_jittered(word, styles[r % len(styles)],
+                                                          config, rng, studio=True)))
                 spoken.append(word)
-                speakers.append(v.speaker)
+                who.append(styles[0].speaker)
     audio = np.stack(audio)
     floor_snr = rng.uniform(*config.keyword_snr_db, size=len(audio))
     for clip, snr in zip(audio, floor_snr, strict=True):
@@ -159,8 +210,49 @@ def synthesize_keywords(scenario: Scenario, config: config_dict.ConfigDict,
         clip += _scaled_noise(kind, CLIP_SAMPLES, _rms_db(clip[np.abs(clip) > 0]) - snr,
                               config, rng)
     noise, kinds = _noise_recordings(config, rng)
-    return KeywordClips(audio=_to_pcm(audio), words=np.asarray(spoken),
-                        speakers=np.asarray(speakers), noise=noise, noise_kinds=kinds)
+    windows, window_words, window_who = _sentence_windows(scenario, config, speakers, rng)
+    isolated = len(audio)
+    return KeywordClips(
+        audio=_to_pcm(np.concatenate([audio, windows])),
+        words=np.asarray(spoken + window_words, dtype=str),
+        speakers=np.asarray(who + window_who, dtype=str), noise=noise, noise_kinds=kinds,
+        in_sentence=(np.arange(isolated + len(windows)) >= isolated) if len(windows) else None)
+
+
+def _sentence_windows(scenario: Scenario, config, speakers, rng):
+    """The keyword speakers' training-sentence windows: ``([n, CLIP] float, words, ids)``."""
+    out, words, who = [], [], []
+    for styles in speakers:
+        for i in range(config.training_sentences):
+            label = i % scenario.num_intentions
+            templates = scenario.templates_for(label)
+            keyword = scenario.intentions[label].keyword
+            text = templates[rng.integers(len(templates))].format(keyword=keyword)
+            v = styles[rng.integers(len(styles))]
+            speech, spans = _speak_aligned(text, v, config, rng, studio=True)
+            tokens = text.split()
+            if len(spans) != len(tokens):
+                raise RuntimeError(f"eSpeak NG reported {len(spans)} words for {text!r} "
+                                   f"({len(tokens)} words); cannot find the keyword")
+            pad = CLIP_SAMPLES  # room noise all round: no window reaches past the recording
+            wave = np.concatenate([np.zeros(pad), speech, np.zeros(pad)])
+            kind = ("white", "pink", "hum")[rng.integers(3)]
+            wave += _scaled_noise(kind, len(wave), _rms_db(speech)
+                                  - rng.uniform(*config.keyword_snr_db), config, rng)
+            k = tokens.index(keyword)
+            start, end = spans[k] + pad
+            centre = (start + end) // 2
+            cuts = [(centre - CLIP_SAMPLES // 2, keyword)]
+            least = int(config.carrier_min_s * SAMPLE_RATE)
+            if k > 0 and start - pad >= least:  # the window that ends where the keyword starts
+                cuts.append((start - CLIP_SAMPLES, " ".join(tokens[:k])))
+            if k + 1 < len(tokens) and pad + len(speech) - end >= least:
+                cuts.append((end, " ".join(tokens[k + 1:])))
+            for first, said in cuts:
+                out.append(wave[first:first + CLIP_SAMPLES])
+                words.append(said)
+                who.append(v.speaker)
+    return (np.stack(out) if out else np.zeros((0, CLIP_SAMPLES))), words, who
 
 
 def synthesize_noise(scenario: Scenario, config: config_dict.ConfigDict,
@@ -237,18 +329,6 @@ def synthesize_sentences(scenario: Scenario, config: config_dict.ConfigDict,
                      speakers=np.asarray(speakers, dtype=str))
 
 
-def _speak_jittered(text: str, v: _Voice, config, rng) -> np.ndarray:
-    """One utterance of ``v`` at 16 kHz (float, trimmed), with prosody and level jitter."""
-    pitch = v.pitch + rng.uniform(-1, 1) * config.pitch_jitter
-    rate = v.rate + rng.uniform(-1, 1) * config.rate_jitter_wpm
-    level = v.level_dbfs + rng.uniform(-1, 1) * config.level_jitter_db
-    raw = speak(text, v.voice, pitch=pitch, pitch_range=v.pitch_range, rate=rate,
-                seed=int(rng.integers(2**31 - 1)))
-    speech = _trim(signal.resample_poly(raw / _FULL_SCALE, SAMPLE_RATE // 50,
-                                        _ESPEAK_RATE // 50))
-    return speech * 10 ** ((level - _rms_db(speech)) / 20)
-
-
 def _check_config(config, scenario: Scenario) -> None:
     unknown = sorted(set(config.noise_kinds) - set(NOISE_KINDS))
     if unknown:
@@ -256,6 +336,8 @@ def _check_config(config, scenario: Scenario) -> None:
                          f"choose from {list(NOISE_KINDS)}")
     if config.repetitions < 1:
         raise ValueError("world speech config: repetitions must be ≥ 1")
+    if config.training_sentences < 0:
+        raise ValueError("world speech config: training_sentences must be ≥ 0")
     if config.noise_seconds * SAMPLE_RATE < CLIP_SAMPLES:
         raise ValueError("world speech config: noise_seconds must be ≥ 1 (a noise "
                          "recording must hold one clip)")
@@ -266,86 +348,3 @@ def _check_config(config, scenario: Scenario) -> None:
         if spoken & keywords:
             raise ValueError(f"world speech config: babble text {text!r} holds keywords "
                              f"{sorted(spoken & keywords)}; babble must be other speech")
-
-
-# --- signal helpers --------------------------------------------------------------------
-
-
-def _rms_db(x: np.ndarray) -> float:
-    return 10 * np.log10(np.mean(np.square(x)) + 1e-20)
-
-
-def _trim(x: np.ndarray, below_peak_db: float = 40.0) -> np.ndarray:
-    """Cuts leading/trailing samples quieter than ``below_peak_db`` under the peak."""
-    loud = np.flatnonzero(np.abs(x) > np.abs(x).max() * 10 ** (-below_peak_db / 20))
-    return x[loud[0]:loud[-1] + 1] if loud.size else x
-
-
-def _fit_to_clip(x: np.ndarray) -> np.ndarray:
-    """Centres ``x`` in exactly one second (zero padding, or its central second)."""
-    if len(x) >= CLIP_SAMPLES:
-        start = (len(x) - CLIP_SAMPLES) // 2
-        return x[start:start + CLIP_SAMPLES].copy()
-    out = np.zeros(CLIP_SAMPLES)
-    start = (CLIP_SAMPLES - len(x)) // 2
-    out[start:start + len(x)] = x
-    return out
-
-
-def _to_pcm(x: np.ndarray) -> np.ndarray:
-    return np.clip(np.round(x * _FULL_SCALE), -32768, 32767).astype(np.int16)
-
-
-def _noise_recordings(config, rng) -> tuple[np.ndarray, np.ndarray]:
-    """[B, L] int16 background-noise recordings and their [B] kinds."""
-    kinds = [k for k in config.noise_kinds for _ in range(config.noise_per_kind)]
-    length = int(round(config.noise_seconds * SAMPLE_RATE))
-    noise = np.stack([_scaled_noise(k, length, config.noise_level_dbfs, config, rng)
-                      for k in kinds]) if kinds else np.zeros((0, length))
-    return _to_pcm(noise), np.asarray(kinds, dtype=str)
-
-
-def _scaled_noise(kind: str, n: int, level_dbfs: float, config, rng) -> np.ndarray:
-    """``n`` samples of noise ``kind`` with RMS ``level_dbfs``."""
-    x = _noise(kind, n, config, rng)
-    return x * 10 ** ((level_dbfs - _rms_db(x)) / 20)
-
-
-def _noise(kind: str, n: int, config, rng) -> np.ndarray:
-    """``n`` samples of one noise kind, at an arbitrary level.
-
-    white: Gaussian. pink: white shaped to a 1/f power spectrum in the frequency domain.
-    hum: mains hum, the fundamental and 7 harmonics with 1/h amplitudes (jittered) and
-    random phases, over a white floor 30 dB down. babble: ``babble_talkers`` streams of
-    ``babble_texts`` by ``babble_voices`` with random pauses, summed.
-    """
-    if kind == "white":
-        return rng.standard_normal(n)
-    if kind == "pink":
-        spectrum = np.fft.rfft(rng.standard_normal(n))
-        freqs = np.fft.rfftfreq(n)
-        freqs[0] = freqs[1] if n > 1 else 1.0
-        return np.fft.irfft(spectrum / np.sqrt(freqs), n)
-    if kind == "hum":
-        t = np.arange(n) / SAMPLE_RATE
-        h = np.arange(1, 9)[:, None]
-        amp = rng.uniform(0.5, 1.0, size=(8, 1)) / h
-        phase = rng.uniform(0, 2 * np.pi, size=(8, 1))
-        hum = np.sum(amp * np.sin(2 * np.pi * config.hum_hz * h * t + phase), axis=0)
-        return hum + 10 ** (-30 / 20) * np.std(hum) * rng.standard_normal(n)
-    if kind == "babble":
-        out = np.zeros(n)
-        for _ in range(config.babble_talkers):
-            stream = [np.zeros(rng.integers(SAMPLE_RATE))]
-            while sum(map(len, stream)) < n:
-                v = _Voice(speaker="babble",
-                           voice=config.babble_voices[rng.integers(len(config.babble_voices))],
-                           pitch=rng.uniform(*config.pitch),
-                           pitch_range=rng.uniform(*config.pitch_range),
-                           rate=rng.uniform(*config.rate_wpm), level_dbfs=-20.0)
-                text = config.babble_texts[rng.integers(len(config.babble_texts))]
-                stream += [_speak_jittered(text, v, config, rng),
-                           np.zeros(rng.integers(SAMPLE_RATE // 2))]
-            out += np.concatenate(stream)[:n]
-        return out
-    raise ValueError(f"unknown noise kind {kind!r}; choose from {list(NOISE_KINDS)}")

@@ -94,6 +94,22 @@ def test_round_trip(tmp_path, scenario):
     assert "test: 3 multimodal episodes" in data.summary(d)
 
 
+def test_round_trip_keeps_which_clips_were_cut_from_sentences(tmp_path, scenario):
+    d = small_dataset(scenario)
+    within = np.array([False, True, True, False, False, True])
+    d = dataclasses.replace(d, keywords=dataclasses.replace(
+        d.keywords, words=np.asarray(["tomato", "roll", "give me the"] * 2),
+        in_sentence=within))
+    data.save(d, tmp_path / "ds")
+    loaded = data.load(tmp_path / "ds")
+    assert_same(loaded, d)
+    np.testing.assert_array_equal(loaded.keywords.isolated(), ~within)
+    bad = dataclasses.replace(d, keywords=dataclasses.replace(d.keywords,
+                                                              in_sentence=within[:-1]))
+    with pytest.raises(ValueError, match="in_sentence"):
+        data.save(bad, tmp_path / "bad")
+
+
 def test_same_dataset_same_bytes(tmp_path, scenario):
     for name in ("a", "b"):
         data.save(small_dataset(scenario), tmp_path / name)
@@ -234,6 +250,8 @@ def test_missing_array(saved):
     (lambda m: m.update(format="zip"), "'format' must be"),
     (lambda m: m["parts"]["keywords"]["clips"][0].pop("speaker"), "missing field 'speaker'"),
     (lambda m: m["scenario"].pop("habits"), r"scenario.*missing fields \['habits'\]"),
+    (lambda m: m["parts"]["keywords"]["clips"][0].update(in_sentence="yes"),
+     r"clips\[0\].*in_sentence must be true or false"),
 ])
 def test_bad_manifest(saved, edit, match):
     path = saved / "manifest.json"

@@ -2,6 +2,7 @@
 thousands of lines of arrays."""
 
 import dataclasses
+import re
 
 import pytest
 
@@ -22,7 +23,10 @@ def test_a_dataset_prints_its_summary_in_a_few_lines(smoke):
     assert text.startswith("Dataset(\n") and text.endswith("\n)")
     for line in data.summary(smoke).splitlines():
         assert f"  {line}\n" in text
-    assert "speech: 160 keyword clips from 4 speakers, 4 noise recordings" in text
+    # 4 speakers x 20 words x 2 repetitions; 2 sentences each, every one cut into its
+    # keyword window and one or two carrier windows.
+    assert re.search(r"speech: 160 keyword clips and \d+ sentence windows from 4 speakers, "
+                     "4 noise recordings", text), text
     assert "test: 18 multimodal episodes" in text
     assert "stand_up" in text
     assert "provenance: generator='jaxintent.world.generate', seed=0, world={…}" in text
@@ -31,8 +35,8 @@ def test_a_dataset_prints_its_summary_in_a_few_lines(smoke):
 def test_every_part_prints_counts_and_shapes_on_one_line(smoke):
     k, g, z, o = smoke.keywords, smoke.gesture, smoke.gaze, smoke.objects
     expected = [
-        (k, "KeywordClips(160 clips [160, 16000] int16 of 20 words, 4 speakers (f00, f01, m00, "
-            "m01), 4 noise recordings [4, 32000] int16 (babble, hum, pink, white))"),
+        (k, f"KeywordClips({len(k.audio)} clips [{len(k.audio)}, 16000] int16 "
+            f"({len(k.audio) - 160} cut from sentences) of "),
         (g, "Reaches(54 reaches of "),
         (z, f"GazeRecordings(90 recordings [90, 1250, 3] {z.directions.dtype} at 250 Hz, "),
         (o, "ObjectPlacements(90 scenes [90, 8, 3] float64, "),

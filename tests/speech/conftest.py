@@ -25,8 +25,10 @@ def tiny_scenario():
 @pytest.fixture(scope="session")
 def tiny_clips(tiny_scenario):
     c = world_speech.default_config()
-    c.speakers_per_gender = 4   # 8 speakers: 6 train, 1 dev, 1 test
+    c.female_speakers = c.male_speakers = 4   # 8 speakers: 6 train, 1 dev, 1 test
+    c.styles_per_speaker = 1
     c.repetitions = 5
+    c.training_sentences = 0  # isolated words only: the tests' reference behaviour
     c.noise_per_kind = 1
     c.noise_seconds = 2.0
     return world_speech.synthesize_keywords(tiny_scenario, c, np.random.default_rng(0))
@@ -40,6 +42,7 @@ def tiny_config():
     c.batch_size = 32
     c.optimizer = "adam"
     c.learning_rate = 3e-3
+    c.pool_temperature = 0.0  # the paper's rule, which the spotting tests check against
     c.eval_batch_size = 32
     return c
 

@@ -75,3 +75,17 @@ def test_filterbank_and_dct_are_the_references():
 def test_mfcc_rejects_bad_input(waveform, rate, match):
     with pytest.raises(ValueError, match=match):
         speech.mfcc(jnp.asarray(waveform), sample_rate=rate)
+
+
+def test_warped_filterbank_is_the_filterbank_at_one_and_moves_bands_with_the_warp():
+    from jaxintent.speech._mfcc import warped_filterbank
+
+    np.testing.assert_allclose(np.asarray(warped_filterbank(jnp.float32(1.0))),
+                               speech.mel_filterbank().T, atol=1e-6)
+    # A pure tone's strongest band: a warp above 1 reads it as higher (a longer vocal
+    # tract moves formants down), so the same tone lands in a higher band.
+    tone = jnp.asarray(0.1 * np.sin(2 * np.pi * 1000 * np.arange(16000) / 16000), jnp.float32)
+    peak = {w: int(np.argmax(np.asarray(speech.mfcc(tone, warp=jnp.float32(w))
+                                        @ np.linalg.inv(speech.dct_matrix().T)).mean(0)))
+            for w in (0.9, 1.0, 1.1)}
+    assert peak[0.9] < peak[1.0] < peak[1.1], peak

@@ -48,3 +48,14 @@ def test_train_mode_is_stochastic_or_updates_statistics(built):
 def test_unknown_model_is_an_error():
     with pytest.raises(ValueError, match="res8-narrow"):
         speech.make_model("res26", 11)
+
+
+def test_res8_mean_pool_is_flax_average_pooling():
+    import flax.linen as nn
+
+    from jaxintent.speech._models import _mean_pool
+
+    x = jax.random.normal(jax.random.key(0), (2, 101, 40, 3))
+    np.testing.assert_allclose(_mean_pool(x, (4, 3)), nn.avg_pool(x, (4, 3), strides=(4, 3)),
+                               rtol=1e-6, atol=1e-6)
+    assert _mean_pool(x, (4, 3)).shape == (2, 25, 13, 3)

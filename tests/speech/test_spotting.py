@@ -36,6 +36,37 @@ def test_spotting_is_the_best_window_renormalised(tiny_model, tiny_clips):
                                expected, atol=1e-5)
 
 
+@pytest.mark.parametrize("tau", [0.5, 1.0])
+def test_soft_pooling_is_the_temperature_log_sum_exp_of_the_windows(tiny_model, tiny_clips,
+                                                                     tiny_scenario, tau):
+    x = _sentence(tiny_clips, "tomato", "f00")[:40_000]
+    hop = 4_000
+    _, log_probs = speech.window_log_probs(tiny_model, x, window_hop=hop)
+    keyword = log_probs[:, 2:]
+    pooled = tau * np.log(np.sum(np.exp(keyword / tau), axis=0))
+    expected = pooled - np.log(np.sum(np.exp(pooled)))
+    got = speech.predict_log_proba(tiny_model, x, window_hop=hop, pool_temperature=tau)
+    np.testing.assert_allclose(got, expected, atol=1e-5)
+    # A soft maximum is never below the best window; a cold one is the best window.
+    assert np.all(pooled >= keyword.max(axis=0) - 1e-6)
+    np.testing.assert_allclose(
+        speech.predict_log_proba(tiny_model, x, window_hop=hop, pool_temperature=1e-3),
+        speech.predict_log_proba(tiny_model, x, window_hop=hop), atol=1e-3)
+    # The streaming path pools the same way: with every window heard it is the batch one.
+    config = speech.default_config()
+    config.window_hop_ms, config.pool_temperature = hop / 16, tau
+    from jaxintent.data.types import Episodes, Sentences
+    episodes = Episodes(labels=np.array([1]), speech=Sentences(
+        audio=(x,), texts=np.array([""]), speakers=np.array(["f00"])), gesture=None,
+        gaze=None, objects=None)
+    prefix, available = speech.predict_prefix(tiny_model, episodes, tiny_scenario, config,
+                                              np.zeros((1, 1)))
+    assert bool(available[0, 0])
+    np.testing.assert_allclose(prefix[0, 0], got, atol=1e-5)
+    with pytest.raises(ValueError, match="pool_temperature"):
+        speech.predict_log_proba(tiny_model, x, pool_temperature=-1.0)
+
+
 def test_window_log_probs_are_every_label_of_the_spotted_windows(tiny_model, tiny_clips):
     """Against the same window-by-window loop; its keyword columns give the spotting."""
     x = _sentence(tiny_clips, "tomato", "f00")[:40_000]
@@ -98,6 +129,7 @@ def test_checkpoint_round_trip(tiny_model, tiny_clips, tmp_path):
     path = speech.save(tiny_model, tmp_path / "model" / "speech.msgpack")
     loaded = speech.load(path)
     assert loaded.record == tiny_model.record and loaded.labels == tiny_model.labels
+    assert loaded.pool_temperature == tiny_model.pool_temperature
     x = _sentence(tiny_clips, "board", "m00")
     np.testing.assert_array_equal(speech.predict_log_proba(loaded, x),
                                   speech.predict_log_proba(tiny_model, x))

@@ -66,3 +66,39 @@ def test_bad_clips_are_errors(tiny_clips, tiny_scenario, tiny_config):
     no_coke = np.where(tiny_clips.words == "coke", "please", tiny_clips.words)
     with pytest.raises(ValueError, match="never say"):
         fit(words=no_coke)
+
+
+def test_sentence_windows_train_with_isolated_words_and_are_scored_apart(tiny_scenario,
+                                                                         tiny_config):
+    from jaxintent.world import speech as world_speech
+
+    c = world_speech.default_config()
+    c.female_speakers = c.male_speakers = 3
+    c.styles_per_speaker, c.repetitions, c.training_sentences = 2, 4, 3
+    c.noise_per_kind, c.noise_seconds = 1, 2.0
+    clips = world_speech.synthesize_keywords(tiny_scenario, c, np.random.default_rng(0))
+    assert clips.in_sentence is not None and clips.in_sentence.any()
+    config = tiny_config.copy_and_resolve_references()
+    config.epochs = 2
+    model = speech.fit(clips, tiny_scenario, config, key=jax.random.key(0))
+    # Test speakers' sentence windows are scored on their own, beside isolated words.
+    assert 0 <= model.record.sentence_window_test_accuracy <= 1
+    isolated_only = speech.fit(dataclasses.replace(clips, in_sentence=None), tiny_scenario,
+                               config, key=jax.random.key(0))
+    assert isolated_only.record.sentence_window_test_accuracy is None
+    with pytest.raises(ValueError, match="in_sentence"):
+        speech.fit(dataclasses.replace(clips, in_sentence=clips.in_sentence[:-1]),
+                   tiny_scenario, config, key=jax.random.key(0))
+
+
+def test_vtlp_trains_differently_and_bad_warps_are_errors(tiny_clips, tiny_scenario,
+                                                          tiny_config):
+    config = tiny_config.copy_and_resolve_references()
+    config.epochs = 1
+    plain = speech.fit(tiny_clips, tiny_scenario, config, key=jax.random.key(3))
+    config.vtlp_warp = (0.9, 1.1)
+    warped = speech.fit(tiny_clips, tiny_scenario, config, key=jax.random.key(3))
+    assert warped.record.train_loss != plain.record.train_loss
+    config.vtlp_warp = (1.2, 1.1)
+    with pytest.raises(ValueError, match="vtlp_warp"):
+        speech.fit(tiny_clips, tiny_scenario, config, key=jax.random.key(3))

@@ -52,8 +52,10 @@ def test_the_test_set_has_90_episodes_with_all_four_modalities(datasets):
 def test_same_seed_gives_identical_files_and_another_seed_different_ones(datasets):
     a, b, c = (_digests(datasets / name) for name in "abc")
     assert a == b
-    assert a.keys() == c.keys()
-    changed = {path for path in a if a[path] != c[path]}
+    # How many windows a sentence gives (1-3) depends on its drawn template.
+    fixed = {p for p in a if "/sentence-" not in p}
+    assert fixed == {p for p in c if "/sentence-" not in p} and len(fixed) < len(a)
+    changed = {path for path in a if path not in c or a[path] != c[path]}
     # Every generated array and every sound differs with the seed.
     for path in ("gesture.npz", "gaze.npz", "objects.npz", "test/episodes.npz"):
         assert path in changed, path

@@ -19,8 +19,10 @@ def scenario():
 @pytest.fixture(scope="module")
 def config():
     c = world_speech.default_config()
-    c.speakers_per_gender = 1   # one female (f00) and one male (m00) speaker
+    c.female_speakers = c.male_speakers = 1   # one female (f00) and one male (m00) speaker
     c.repetitions = 1
+    c.styles_per_speaker = 2
+    c.training_sentences = 9  # one per intention
     c.noise_per_kind = 1
     c.noise_seconds = 1.5
     return c
@@ -43,22 +45,56 @@ def _median_f0(x: np.ndarray) -> float:
 def test_clips_are_one_second_int16_mono(clips, scenario, config):
     words = scenario.keywords + tuple(scenario.unknown_words)
     assert clips.audio.dtype == np.int16
-    assert clips.audio.shape == (2 * len(words), SAMPLE_RATE)
+    assert clips.audio.shape[1] == SAMPLE_RATE
+    assert np.sum(clips.isolated()) == 2 * len(words)
+    assert not np.any(clips.in_sentence[:2 * len(words)])  # isolated clips come first
     assert clips.noise.dtype == np.int16
     assert clips.noise.shape == (len(config.noise_kinds), int(1.5 * SAMPLE_RATE))
     assert list(clips.noise_kinds) == list(config.noise_kinds)
-    assert sorted(set(clips.words)) == sorted(words)
+    assert sorted(set(clips.words[clips.isolated()])) == sorted(words)
     assert sorted(set(clips.speakers)) == ["f00", "m00"]
-    # Speech, not silence or clipping: a loud centre and quiet edges.
-    rms = np.sqrt(np.mean((clips.audio / 32768.0) ** 2, axis=1))
-    assert np.all(rms > 10 ** (-40 / 20)) and np.all(np.abs(clips.audio).max(axis=1) < 32767)
-    centre = np.abs(clips.audio[:, 6000:10000]).mean(axis=1)
-    edges = np.abs(clips.audio[:, :1000]).mean(axis=1)
+    # Words alone: speech, not silence or clipping; a loud centre and quiet edges.
+    alone = clips.audio[clips.isolated()]
+    rms = np.sqrt(np.mean((alone / 32768.0) ** 2, axis=1))
+    assert np.all(rms > 10 ** (-40 / 20)) and np.all(np.abs(alone).max(axis=1) < 32767)
+    centre = np.abs(alone[:, 6000:10000]).mean(axis=1)
+    edges = np.abs(alone[:, :1000]).mean(axis=1)
     assert np.all(centre > 5 * edges)
 
 
+def test_sentence_windows_hold_the_keyword_or_only_carrier_words(clips, scenario):
+    within = clips.in_sentence
+    keywords = set(scenario.keywords)
+    # Each speaker says every intention's command once: one keyword window per sentence.
+    for speaker in ("f00", "m00"):
+        said = clips.words[within & (clips.speakers == speaker)].tolist()
+        assert sorted(w for w in said if w in keywords) == sorted(keywords)
+    carrier = within & ~np.isin(clips.words, list(keywords))
+    assert carrier.any()
+    for text in clips.words[carrier]:  # carrier windows never name a keyword
+        assert not set(text.split()) & keywords, text
+    # A keyword window is centred on its keyword: its middle is louder than its edges.
+    windows = clips.audio[within & np.isin(clips.words, list(keywords))] / 32768.0
+    middle = np.sqrt(np.mean(windows[:, 5000:11000] ** 2, axis=1))
+    edges = np.sqrt(np.mean(np.concatenate([windows[:, :1500], windows[:, -1500:]], 1) ** 2,
+                            axis=1))
+    assert np.median(middle / edges) > 1.5
+
+
+def test_styles_keep_the_speakers_variant_in_other_accents(config):
+    from jaxintent.world._voices import _keyword_speakers
+
+    speakers = _keyword_speakers(config, np.random.default_rng(0))
+    listed = world_speech.speaker_voices(config, "keywords")
+    for styles in speakers:
+        assert len(styles) == config.styles_per_speaker
+        own = world_speech.voice_variant(listed[styles[0].speaker])
+        assert {world_speech.voice_variant(s.voice) for s in styles} == {own}
+        assert all(s.voice.partition("+")[0] in config.accents for s in styles[1:])
+
+
 def test_female_speakers_are_higher_pitched(clips):
-    keyword = clips.words == "tomato"
+    keyword = (clips.words == "tomato") & clips.isolated()
     f0 = {s: _median_f0(clips.audio[keyword & (clips.speakers == s)][0]) for s in ("f00", "m00")}
     assert f0["f00"] > 1.5 * f0["m00"], f0
     assert 140 < f0["f00"] < 320 and 70 < f0["m00"] < 160, f0
@@ -73,12 +109,15 @@ def test_same_seed_same_bytes_other_seed_differs(scenario, config, clips):
 
 
 def _configured_voices() -> list[str]:
-    """Every voice of every shipped config: speakers of all splits and babble talkers."""
+    """Every voice of every shipped config: speakers of all splits and babble talkers,
+    and the keyword speakers' variants in every accent their styles may take."""
     voices = set()
     for name in available_configs():
         speech = load_config(name).world.speech
         for field in (*world_speech.SPEAKER_VOICE_FIELDS, "babble_voices"):
             voices.update(speech[field])
+        for voice in (*speech.female_voices, *speech.male_voices):
+            voices.update(f"{accent}+{voice.partition('+')[2]}" for accent in speech.accents)
     return sorted(voices)
 
 
@@ -122,7 +161,7 @@ def test_calibration_sentences_come_from_the_calibration_voices(scenario, config
 def test_speaker_voices_give_every_speaker_a_variant_of_its_own():
     c = world_speech.default_config()
     voices = world_speech.speaker_voices(c)
-    assert len(voices) == 2 * c.speakers_per_gender + 8
+    assert len(voices) == c.female_speakers + c.male_speakers + 8
     assert voices["f03"] == c.female_voices[3] and voices["sm01"] == c.sentence_male_voices[1]
     assert voices["cf00"] == c.calibration_female_voices[0]
     variants = [world_speech.voice_variant(v) for v in voices.values()]
@@ -132,7 +171,8 @@ def test_speaker_voices_give_every_speaker_a_variant_of_its_own():
 
 
 @pytest.mark.parametrize(("field", "value", "match"), [
-    ("speakers_per_gender", 9, "speakers_per_gender = 9 exceeds the 8 voices of female_voices"),
+    ("female_speakers", 10, "female_speakers = 10 exceeds the 9 voices of female_voices"),
+    ("styles_per_speaker", 0, "styles_per_speaker must be ≥ 1"),
     ("male_voices", ["en-us+m1", "en-us+m2"], "male_voices"),  # only 2 for 8 speakers
     ("calibration_male_voices", ["en+john", "en-us+Andy"], "calibration_male_voices.*Andy"),
     ("calibration_female_voices", ["en-gb+F1", "en+shelby"], "calibration_female_voices"),
@@ -156,6 +196,10 @@ def test_bad_config_and_labels_are_errors(scenario, config):
     bad = world_speech.default_config()
     bad.noise_kinds = ["white", "traffic"]
     with pytest.raises(ValueError, match="traffic"):
+        world_speech.synthesize_keywords(scenario, bad, np.random.default_rng(0))
+    bad = world_speech.default_config()
+    bad.training_sentences = -1
+    with pytest.raises(ValueError, match="training_sentences must be ≥ 0"):
         world_speech.synthesize_keywords(scenario, bad, np.random.default_rng(0))
     bad = world_speech.default_config()
     bad.babble_texts = ["pass the tomato"]

@@ -2,7 +2,7 @@
 
 Checked on data generated from every shipped config, shrunken only in sizes that no voice
 depends on (repetitions, recordings per intention, noise length), never in a voice list or
-``speakers_per_gender``.
+the speaker counts.
 """
 
 import itertools
@@ -42,7 +42,8 @@ def test_keyword_calibration_and_test_voices_are_pairwise_disjoint(generated):
     name, config, dataset, _ = generated
     voices = dataset.provenance["voices"]
     keyword_speakers = sorted(set(dataset.keywords.speakers.tolist()))
-    assert len(keyword_speakers) == 2 * config.world.speech.speakers_per_gender, name
+    assert len(keyword_speakers) == (config.world.speech.female_speakers
+                                     + config.world.speech.male_speakers), name
     # The spotter's own split: train, dev and test keyword speakers.
     split = speech.split_by_speaker(keyword_speakers, config.speech.split)
     groups = {f"keywords/{part}": _variants(voices, np.asarray(keyword_speakers)[split == i])
