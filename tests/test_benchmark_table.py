@@ -112,17 +112,20 @@ def _copy_results(tmp_path, prefix):
 
 def test_a_renamed_field_is_an_error_naming_the_file_and_the_key(tmp_path, capsys):
     path, record = _copy_results(tmp_path, "speech-cpu")
-    record["inference"][0]["torch_seconds"] = record["inference"][0].pop("torch_s")
+    row = record["inference"][0]
+    # The field the table reads: the best PyTorch form where the row holds one.
+    key = "torch_s" if row.get("torch_best") is None else "torch_best_s"
+    row["torch_seconds"] = row.pop(key)
     path.write_text(json.dumps(record))
     for render in (table.headline_rows, table.render):
-        with pytest.raises(table.BadResult, match=rf"^{re.escape(path.name)} .*'torch_s'"):
+        with pytest.raises(table.BadResult, match=rf"^{re.escape(path.name)} .*'{key}'"):
             render(tmp_path)
     readme = _readme(tmp_path)
     table.write_readme(readme, RESULTS)
     args = ["--readme", str(readme), "--results", str(tmp_path)]
     assert table.main([*args, "--check"]) == 2
     err = capsys.readouterr().err
-    assert path.name in err and "'torch_s'" in err
+    assert path.name in err and f"'{key}'" in err
     assert table.main([*args, "--write-readme"]) == 2
     assert table.render(RESULTS) in readme.read_text()  # left as it was
 
