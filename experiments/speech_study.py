@@ -34,7 +34,7 @@ import numpy as np
 from jaxintent import intervals, metrics, speech
 from jaxintent.config import load_config
 from jaxintent.scenario import Scenario
-from jaxintent.world import part_streams
+from jaxintent.world import generate_episodes, part_streams
 from jaxintent.world import speech as world_speech
 
 # The levers at the values the study started from (the world and recipe of the first
@@ -84,9 +84,8 @@ def _sentences(config, scenario, split: str, seed: int):
     per = (config.world.episodes_per_intention if split == "test"
            else config.world.calibration_episodes_per_intention)
     labels = np.repeat(np.arange(scenario.num_intentions, dtype=np.int32), per)
-    rng = np.random.default_rng(stream.spawn(4)[0])  # generate_episodes' speech stream
-    return world_speech.synthesize_sentences(scenario, config.world.speech, labels, rng,
-                                             split=split), labels
+    episodes = generate_episodes(scenario, config.world, labels, stream, split=split)
+    return episodes.speech, labels
 
 
 def _scores(model, sentences, labels, tau: float) -> dict:

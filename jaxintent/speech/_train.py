@@ -341,11 +341,8 @@ def _train_step(state: TrainState, audio, noise, context, index, silent, label, 
       ``(state, loss)``: the updated state and the batch's mean cross-entropy.
     """
     k_augment, k_context, k_dropout = jax.random.split(key, 3)
-    neighbours = jax.random.choice(k_context, context, (2, index.shape[0]))
-    keys = jax.random.split(k_augment, index.shape[0])
-    clips = jax.vmap(augment, in_axes=(0, 0, 0, 0, None, 0, None))(
-        audio[index] / 32768.0, silent, audio[neighbours[0]] / 32768.0,
-        audio[neighbours[1]] / 32768.0, noise, keys, augmentation)
+    clips = _augmented(audio, noise, context, index, silent, k_augment, k_context,
+                       augmentation)
     low, high = augmentation.warp
     if (low, high) == (1.0, 1.0):
         features = jax.vmap(mfcc)(clips)
@@ -353,7 +350,23 @@ def _train_step(state: TrainState, audio, noise, context, index, silent, label, 
         warps = jax.random.uniform(jax.random.fold_in(key, 7), (index.shape[0],),
                                    minval=low, maxval=high)
         features = jax.vmap(lambda x, w: mfcc(x, warp=w))(clips, warps)
+    return _update(state, features, label, k_dropout)
 
+
+def _augmented(audio, noise, context, index, silent, k_augment, k_context,
+               augmentation: Augmentation):
+    """The batch's clips [b, T] as the step trains on them (before MFCC): two candidate
+    neighbours drawn from ``context`` per clip, then :func:`augment`."""
+    neighbours = jax.random.choice(k_context, context, (2, index.shape[0]))
+    keys = jax.random.split(k_augment, index.shape[0])
+    return jax.vmap(augment, in_axes=(0, 0, 0, 0, None, 0, None))(
+        audio[index] / 32768.0, silent, audio[neighbours[0]] / 32768.0,
+        audio[neighbours[1]] / 32768.0, noise, keys, augmentation)
+
+
+def _update(state: TrainState, features, label, k_dropout) -> tuple[TrainState, jax.Array]:
+    """Cross-entropy on MFCC ``features`` [b, frames, 40], its gradient and the optimiser
+    update (batch-norm statistics included): ``(state, loss)``."""
     def loss_fn(params):
         logits, updates = state.apply_fn(
             _variables(params, state.batch_stats), features, train=True,
