@@ -34,9 +34,10 @@ PARTS = {
     "stress": ("stress", ["stress.json", "gate.json", "*.png", "*.gif"]),
     "large": ("large", ["results.json", "report.md"]),
     "anticipation": ("anticipation", ["stress.json", "gate.json", "*.png"]),
+    "context": ("stress-context", ["stress.json", "gate.json", "*.png"]),
 }
 TIMING = {"reproduce": "results.json", "seeds": "summary.json", "stress": "stress.json",
-          "large": "results.json", "anticipation": "stress.json"}
+          "large": "results.json", "anticipation": "stress.json", "context": "stress.json"}
 
 
 def collect(runs: dict[str, Path], commands: dict[str, str], out: Path = REFERENCE) -> None:
@@ -119,20 +120,31 @@ def render(reference: Path = REFERENCE) -> str:
               "IOP; in brackets the interval across seeds; *seeds* counts the seeds whose own "
               "paired bootstrap interval excludes zero):", "",
               "| condition | IOP NLL | weighted NLL | weighted vs IOP | seeds | Dirichlet vs IOP "
-              "| seeds |", "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+              "| seeds | context NLL | context vs IOP | seeds | context vs weighted | seeds |",
+              "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: "
+              "| ---: |"]
     for condition, methods in seeds["fusion_methods"].items():
         w, d = methods["weighted"]["nll_relative_vs_iop"], methods["dirichlet"][
             "nll_relative_vs_iop"]
+        context = methods.get("context")
+        cells = ["", "", "", "", ""] if context is None else [
+            _iv(context["nll"]), _iv(context["nll_relative_vs_iop"]),
+            str(context["nll_relative_vs_iop"]["seeds_whose_interval_excludes_zero"]),
+            _iv(context["nll_relative_vs_weighted"]),
+            str(context["nll_relative_vs_weighted"]["seeds_whose_interval_excludes_zero"])]
         lines.append(f"| {condition} | {_iv(methods['iop']['nll'])} | "
                      f"{_iv(methods['weighted']['nll'])} | {_iv(w)} | "
                      f"{w['seeds_whose_interval_excludes_zero']} | {_iv(d)} | "
-                     f"{d['seeds_whose_interval_excludes_zero']} |")
+                     f"{d['seeds_whose_interval_excludes_zero']} | " + " | ".join(cells) + " |")
     if (reference / "large" / "results.json").exists():
         lines += ["", *_large_lines(json.loads((reference / "large" / "results.json")
                                                .read_text()), prov["large"])]
     lines += ["", *_stress_lines(stress, prov["stress"])]
     if run.get("early_intention"):
         lines += ["", *_early_lines(run["early_intention"])]
+    if (reference / "stress-context" / "stress.json").exists():
+        lines += ["", *_context_lines(json.loads(
+            (reference / "stress-context" / "stress.json").read_text()), prov["context"])]
     if (reference / "anticipation" / "stress.json").exists():
         lines += ["", *_anticipation_lines(json.loads(
             (reference / "anticipation" / "stress.json").read_text()), prov["anticipation"])]
@@ -234,6 +246,34 @@ def _stress_lines(stress, prov) -> list[str]:
             + ", ".join(f"{v:.3f}" for v in r["test_wrong_decision_rate"])
             + f" | {r['replicates_exceeding_alpha']['wrong_decision']} of {r['replicates']} | "
               f"{_iv(r['success_rate_mean'])} |")
+    return lines
+
+
+def _context_lines(stress, prov) -> list[str]:
+    """The stress test under mixed degradation: wrong decisions at matched coverage."""
+    summary = stress["fusion_comparison"]["over_replicates"]
+    coverages = summary["coverages"]
+    lines = [
+        f"**Fusion that follows the situation** (`{prov['command']}`, "
+        f"{prov['wall_time_s']:.0f} s): every episode draws each modality's level on its own; "
+        "each fusion is fitted on the calibration episodes' observations and gated at "
+        "thresholds chosen there for each coverage target; wrong decisions per test episode "
+        f"over {summary['replicates']} replicates (mean [t interval]), and the change "
+        "against the IOP (*replicates*: how many replicates' own paired bootstrap interval "
+        "excludes zero):", "",
+        "| coverage target | method | test coverage | wrong decisions | change vs IOP | "
+        "replicates |", "| ---: | --- | ---: | ---: | ---: | ---: |"]
+    for i, target in enumerate(coverages):
+        if target not in (1.0, 0.95, 0.9, 0.8):
+            continue
+        for method, row in summary["methods"].items():
+            change = row.get("wrong_decision_rate_vs_iop")
+            lines.append(
+                f"| {target:g} | {method} | {_iv(row['coverage'][i])} | "
+                f"{_iv(row['wrong_decision_rate'][i])} | "
+                + ("" if change is None else
+                   f"{_iv(change[i])} | {change[i]['replicates_whose_interval_excludes_zero']}")
+                + (" |" if change is not None else " |  |"))
     return lines
 
 

@@ -12,6 +12,11 @@ mask beside the log-probabilities, and a row whose ``available`` is False holds
 not a distribution, so that it is never mistaken for one. Fusion ignores such rows through
 the mask (``jaxintent.fuse``); a uniform distribution is never smuggled in instead.
 
+Beside its distribution a modality may say how far to trust it: ``quality`` gives a few
+numbers per observation (a sentence's estimated SNR, the share of missing gaze samples),
+read from the modality's raw data alone, from which fusion can learn weights that follow
+the context (``jaxintent.reliability``); unavailable rows hold ``UNAVAILABLE`` there too.
+
 Adding a modality (a cue from the direction of the reach, say)::
 
     def fit(reaches, scenario, config, *, key, progress=False):
@@ -61,6 +66,11 @@ class PrefixFn(Protocol):
                  ) -> tuple[jax.Array, jax.Array]: ...
 
 
+class QualityFn(Protocol):
+    def __call__(self, params: Any, episodes: Episodes, scenario: Scenario,
+                 config: config_dict.ConfigDict) -> jax.Array | np.ndarray: ...
+
+
 def _no_summary(params: Any) -> dict[str, Any]:
     del params
     return {}
@@ -96,6 +106,15 @@ class Modality(NamedTuple):
         ``len - before_end * rate`` samples. A prefix too short to classify (or before the
         stream's start) is unavailable, with ``UNAVAILABLE`` rows. ``None``: the modality
         has no incremental prediction, and a stream sees it only at the end.
+      quality_names: the names of the quality signals, in the columns' order
+        (``("snr_db", "keyword_margin")``); ``()`` for a modality without any.
+      quality: ``(params, episodes, scenario, config) -> [E, Q]`` float, ``Q =
+        len(quality_names)``: how trustworthy each episode's observation looks, computed
+        from the modality's own raw data (never from the degradation that made it so),
+        for fusion weights that depend on the context (:mod:`jaxintent.reliability`).
+        Finite in every row; rows whose ``predict_episodes`` availability is False hold
+        ``UNAVAILABLE``. ``None``: the modality offers no signals. :func:`check_quality`
+        checks the output.
     """
 
     name: str
@@ -108,6 +127,8 @@ class Modality(NamedTuple):
     load: Callable[[str | Path], Any]
     summary: Callable[[Any], dict[str, Any]] = _no_summary
     predict_prefix: PrefixFn | None = None
+    quality_names: tuple[str, ...] = ()
+    quality: QualityFn | None = None
 
 
 def quick_fit(fit: Callable[..., Any]) -> FitFn:
@@ -183,6 +204,36 @@ def check_predictions(modality: Modality, log_probs, available, num_episodes: in
     """
     return _checked(modality, "predict_episodes", log_probs, available, (num_episodes,),
                     num_intentions, lambda e: f"episode {e} is available")
+
+
+def check_quality(modality: Modality, quality, num_episodes: int) -> np.ndarray:
+    """Boundary check of a modality's ``quality`` output, as float32 [E, Q] numpy.
+
+    ``Q = len(modality.quality_names)``; a modality without signals (Q = 0) gives
+    ``zeros((E, 0))`` whatever ``quality`` is.
+
+    Raises:
+      ValueError: naming the modality, for a shape other than [E, Q] (the expected one
+        named) or for the first non-finite entry (its episode and signal named).
+    """
+    names = tuple(modality.quality_names)
+    if not names:
+        return np.zeros((num_episodes, 0), np.float32)
+    try:
+        q = np.asarray(quality, np.float32)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{modality.name}.quality must return an [E, Q] array of numbers, "
+                         f"got {type(quality).__name__}") from error
+    if q.shape != (num_episodes, len(names)):
+        raise ValueError(f"{modality.name}.quality returned shape {q.shape}; expected "
+                         f"{(num_episodes, len(names))} (E = {num_episodes} episodes, one "
+                         f"column per signal {list(names)})")
+    bad = ~np.isfinite(q)
+    if bad.any():
+        e, j = (int(i) for i in np.argwhere(bad)[0])
+        raise ValueError(f"{modality.name}.quality: signal {names[j]!r} of episode {e} is "
+                         f"not finite: {q[e, j]}")
+    return q
 
 
 def _checked(modality: Modality, function: str, log_probs, available, shape: tuple[int, ...],

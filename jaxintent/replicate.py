@@ -95,14 +95,18 @@ def _fusion(runs) -> dict[str, Any]:
             row = {m: intervals.across_seeds([r.fusion_methods[condition][method][m]
                                               for r in runs]).to_json()
                    for m in FUSION_MEASURES}
-            comparisons = [r.fusion_comparisons[condition].get(method) for r in runs]
-            if all(c is not None for c in comparisons):
-                for key in comparisons[0]:
-                    row[f"{key}_vs_iop"] = {
-                        **intervals.across_seeds([c[key].estimate
-                                                  for c in comparisons]).to_json(),
-                        "seeds_whose_interval_excludes_zero": sum(c[key].excludes_zero
-                                                                  for c in comparisons)}
+            references = {"iop": method}
+            if method == "context":  # also against the static pool it means to beat
+                references["weighted"] = "context_vs_weighted"
+            for reference, entry in references.items():
+                comparisons = [r.fusion_comparisons[condition].get(entry) for r in runs]
+                if all(c is not None for c in comparisons):
+                    for key in comparisons[0]:
+                        row[f"{key}_vs_{reference}"] = {
+                            **intervals.across_seeds([c[key].estimate
+                                                      for c in comparisons]).to_json(),
+                            "seeds_whose_interval_excludes_zero": sum(
+                                c[key].excludes_zero for c in comparisons)}
             out[condition][method] = row
     return out
 
@@ -156,6 +160,10 @@ def summary_markdown(summary: dict[str, Any]) -> str:
                          f"{_iv(row['nll'])} | {_iv(row['ece'])} | "
                          f"{'' if rel is None else _iv(rel)} | "
                          f"{'' if rel is None else rel['seeds_whose_interval_excludes_zero']} |")
+            rel = row.get("nll_relative_vs_weighted")
+            if rel is not None:
+                lines.append(f"| {condition} | context vs weighted | | | | {_iv(rel)} | "
+                             f"{rel['seeds_whose_interval_excludes_zero']} |")
     speech = summary["classifiers"].get("speech_keyword_test_accuracy")
     if speech:
         lines += ["", f"Keyword spotter on isolated words of held-out speakers: "

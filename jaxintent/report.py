@@ -46,6 +46,12 @@ CAPTIONS = {
     "fusion_methods.png": "The IOP against learned weighted and Dirichlet fusion under clean "
                           "and degraded conditions, and the learned weight of each modality "
                           "(dashed: the IOP's 1): a degraded modality should lose weight.",
+    "context_weights.png": "The context-conditioned pool's weight of each modality on every "
+                           "test episode of the mixed condition against the quality signals "
+                           "it was computed from, coloured by the level the episode drew "
+                           "for that modality (dashed: the IOP's 1): a signal that tracks "
+                           "the degradation should separate the colours, and the weight "
+                           "should fall where the modality is degraded.",
     "early_intention.png": "Accuracy and entropy of each modality and of the streaming "
                            "fusion against the fraction of the reach observed, and accuracy "
                            "against the time left before the reach ends (band: 95 % "
@@ -97,6 +103,12 @@ def figures(results, evaluation: SubsetEvaluation, dataset, classifiers
         "fusion_methods.png": lambda: plots.fusion_methods(results.fusion_methods,
                                                            abbreviations=key),
     }
+    context = results.fusion_methods.get("mixed", {}).get("context")
+    if context is not None and any(context["quality"].values()):
+        levels = context.get("levels", {})
+        made["context_weights.png"] = lambda: plots.context_weights(
+            context, {m: v for m, v in levels.items() if m != "names"} or None,
+            levels.get("names", ()))
     if results.early_intention is not None:
         made["early_intention.png"] = lambda: plots.early_intention(
             results.early_intention.to_json())
@@ -214,8 +226,9 @@ def _fusion_comparisons(comparisons: dict[str, dict[str, dict[str, Any]]]) -> li
     lines = [
         "",
         "Learned fusion against the IOP on the same test episodes: mean per-episode "
-        "difference (learned − IOP) with a 95 % paired bootstrap interval; *excludes 0* "
-        "says whether the interval lies on one side of zero.",
+        "difference (learned − IOP; for *context − weighted*, the context-conditioned pool "
+        "against the static weighted pool) with a 95 % paired bootstrap interval; "
+        "*excludes 0* says whether the interval lies on one side of zero.",
         "",
         "| condition | method | NLL change | relative NLL change | accuracy change |",
         "| --- | --- | ---: | ---: | ---: |",
@@ -227,6 +240,7 @@ def _fusion_comparisons(comparisons: dict[str, dict[str, dict[str, Any]]]) -> li
 
     for condition, methods in comparisons.items():
         for method, d in methods.items():
+            method = "context − weighted" if method == "context_vs_weighted" else method
             lines.append(f"| {condition} | {method} | {cell(d['nll_difference'])} | "
                          f"{cell(d['nll_relative'])} | {cell(d['accuracy_difference'])} |")
     return lines
@@ -238,8 +252,13 @@ def _fusion_methods(fusion_methods: dict[str, dict[str, Any]]) -> list[str]:
         "",
         "IOP: the Independent Opinion Pool; weighted: a log opinion pool with weights learned "
         "on calibration episodes; Dirichlet: the independent Dirichlet fusion model (Trick & "
-        "Rothkopf 2022) fitted by MAP (priors centred on the IOP) on the same episodes. "
-        "Degraded conditions corrupt calibration and test episodes alike.",
+        "Rothkopf 2022) fitted by MAP (priors centred on the IOP) on the same episodes; "
+        "context: a log opinion pool whose weight for each modality and episode is a "
+        "learned function of that observation's quality signals (estimated SNR and keyword "
+        "margin; missing gaze samples, ray spread and angle to the nearest target; the "
+        "reach end point's likelihood; objects detected and in the area). "
+        "Degraded conditions corrupt calibration and test episodes alike; in *mixed*, every "
+        "episode draws clean, noisy or harsh for each modality on its own.",
         "",
         "| condition | method | accuracy | NLL | ECE | AURC |",
         "| --- | --- | ---: | ---: | ---: | ---: |",

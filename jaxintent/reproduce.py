@@ -124,7 +124,7 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, data: str | Path | N
         config=config.to_dict(), modalities=classifiers.names,
         intentions=dataset.scenario.intention_names, labels=np.asarray(test.labels),
         subsets=evaluation.metrics, claims=claims, fusion_methods=fusion_methods,
-        fusion_comparisons={c: compare_to_reference(m) for c, m in fusion_methods.items()},
+        fusion_comparisons={c: _comparisons(m) for c, m in fusion_methods.items()},
         classifiers=classifiers.summary(), timing_s={}, versions=versions(),
         machine={"platform": platform.platform(), "jax_backend": jax.default_backend()},
         early_intention=curves)
@@ -137,6 +137,15 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, data: str | Path | N
     log.info("wrote %s and %s (%.0f s)", out / "results.json", out / "report.md",
              results.timing_s["total"])
     return results
+
+
+def _comparisons(methods: dict[str, dict]) -> dict[str, dict[str, Any]]:
+    """Each learned method against the IOP; the context-conditioned pool also against the
+    static weighted pool (``"context_vs_weighted"``), the comparison it exists for."""
+    out = compare_to_reference(methods)
+    if "context" in methods:
+        out["context_vs_weighted"] = compare_to_reference(methods, "weighted")["context"]
+    return out
 
 
 def _dataset(config: config_dict.ConfigDict, data: str | Path | None, progress: bool
@@ -160,45 +169,117 @@ def _dataset(config: config_dict.ConfigDict, data: str | Path | None, progress: 
 def compare_fusion(dataset: Dataset, classifiers: Classifiers,
                    clean: dict[str, Predictions], config: config_dict.ConfigDict,
                    outputs_dir: Path) -> dict[str, dict[str, Any]]:
-    """Fixed against learned fusion, clean and under each degraded sensing condition.
+    """Fixed against learned fusion, clean, under each degraded sensing condition, and
+    under mixed degradation (``config.reliability_mixed``).
 
     Degradations hit the calibration and the test episodes alike (a noisy microphone stays
     noisy), each split with its own seed stream and its own noise recordings, none of
     them the keyword spotter's training noise; only the modalities whose recordings a
-    degradation touched are re-classified.
-    Every condition's classifier outputs are saved to ``outputs_dir/<condition>-<split>.npz``.
+    degradation touched are re-classified. In the mixed condition every episode draws a
+    level for each modality on its own (:func:`mixed_predictions`).
+    Every condition's classifier outputs (with quality signals) are saved to
+    ``outputs_dir/<condition>-<split>.npz``.
 
     Returns:
       condition -> ``reliability.compare_methods`` result.
     """
     from jaxintent import world
-    from jaxintent.world.degrade import degrade_episodes
 
+    noise = {split: world.evaluation_noise(config, NOISE_SPLIT[split]) for split in SPLITS}
     conditions = {"clean": {}, **{name: dict(c) for name, c in
                                   config.reliability_conditions.items()}}
-    noise = {split: world.evaluation_noise(config, NOISE_SPLIT[split]) for split in SPLITS}
-    scenario = dataset.scenario
     fusion_methods = {}
     for c, (condition, degradation) in enumerate(conditions.items()):
-        outputs = {}
+        outputs = {split: _outputs(_degraded(dataset, classifiers, clean, config, split,
+                                             degradation, noise[split],
+                                             seeds.rng(config.seed, "reproduce_conditions", c,
+                                                       s)),
+                                   getattr(dataset, split).labels, dataset.scenario)
+                   for s, split in enumerate(SPLITS)}
+        fusion_methods[condition] = _compare(condition, outputs, config, outputs_dir)
+    if config.get("reliability_mixed"):
+        outputs, drawn = {}, {}
         for s, split in enumerate(SPLITS):
-            episodes, predictions = getattr(dataset, split), clean[split]
-            if degradation:
-                rng = seeds.rng(config.seed, "reproduce_conditions", c, s)
-                degraded = degrade_episodes(episodes, noise=noise[split], rng=rng,
-                                            **degradation)
-                predictions = predict(classifiers, degraded, scenario, config,
-                                      reuse=(episodes, predictions))
-            outputs[split] = ClassifierOutputs(
-                log_probs=predictions.log_probs, mask=predictions.mask, labels=episodes.labels,
-                modalities=predictions.modalities, intentions=scenario.intention_names)
-            save_outputs(outputs[split], outputs_dir / f"{condition}-{split}.npz")
-        fusion_methods[condition] = reliability.compare_methods(
-            outputs["calibration"], outputs["episodes"], config.reliability)
-        log.info("fusion methods, %s: %s", condition, ", ".join(
-            f"{m} acc {r['accuracy']:.2f} nll {r['nll']:.2f}"
-            for m, r in fusion_methods[condition].items()))
+            predictions, drawn[split] = mixed_predictions(dataset, classifiers, clean, config,
+                                                          split, noise[split], s)
+            outputs[split] = _outputs(predictions, getattr(dataset, split).labels,
+                                      dataset.scenario)
+            np.savez(outputs_dir / f"mixed-{split}-levels.npz", levels=drawn[split],
+                     level_names=np.asarray(list(config.reliability_mixed), str),
+                     modalities=np.asarray(classifiers.names, str))
+        fusion_methods["mixed"] = _compare("mixed", outputs, config, outputs_dir)
+        if "context" in fusion_methods["mixed"]:  # the test episodes' levels, for the figure
+            fusion_methods["mixed"]["context"]["levels"] = {
+                "names": list(config.reliability_mixed),
+                **{m: drawn["episodes"][:, i].tolist()
+                   for i, m in enumerate(classifiers.names)}}
     return fusion_methods
+
+
+def mixed_predictions(dataset: Dataset, classifiers: Classifiers,
+                      clean: dict[str, Predictions], config: config_dict.ConfigDict,
+                      split: str, noise: np.ndarray, index: int
+                      ) -> tuple[Predictions, np.ndarray]:
+    """A split's predictions when each episode's modalities are degraded independently.
+
+    The split is classified once at every level of ``config.reliability_mixed``; each
+    episode then takes each modality's prediction (and quality) from the level it drew
+    for that modality (:func:`jaxintent.world.degrade.draw_levels`). A modality's output
+    depends only on its own recording, so this is the prediction of the episode whose
+    recordings were degraded that way.
+
+    Returns:
+      ``(predictions, levels [E, M])``.
+    """
+    from jaxintent.world.degrade import draw_levels
+
+    levels = list(config.reliability_mixed.values())
+    per_level = [_degraded(dataset, classifiers, clean, config, split, dict(level), noise,
+                           seeds.rng(config.seed, "reproduce_mixed_degradation", i, index))
+                 for i, level in enumerate(levels)]
+    episodes = getattr(dataset, split)
+    drawn = draw_levels(len(episodes.labels), [m.episode_field for m in classifiers.modalities],
+                        len(levels), seeds.rng(config.seed, "reproduce_mixed_levels", index))
+    rows = np.arange(len(episodes.labels))[:, None]
+    cols = np.arange(len(classifiers.modalities))[None]
+
+    def gather(field):
+        return np.stack([getattr(p, field) for p in per_level])[drawn, rows, cols]
+
+    return per_level[0]._replace(log_probs=gather("log_probs"), mask=gather("mask"),
+                                 quality=gather("quality")), drawn
+
+
+def _degraded(dataset: Dataset, classifiers: Classifiers, clean: dict[str, Predictions],
+              config: config_dict.ConfigDict, split: str, degradation: dict,
+              noise: np.ndarray, rng: np.random.Generator) -> Predictions:
+    """A split's predictions under one degradation (the clean ones where it is empty)."""
+    from jaxintent.world.degrade import degrade_episodes
+
+    episodes, predictions = getattr(dataset, split), clean[split]
+    if not degradation:
+        return predictions
+    degraded = degrade_episodes(episodes, noise=noise, rng=rng, **degradation)
+    return predict(classifiers, degraded, dataset.scenario, config,
+                   reuse=(episodes, predictions))
+
+
+def _outputs(predictions: Predictions, labels, scenario) -> ClassifierOutputs:
+    return ClassifierOutputs(
+        log_probs=predictions.log_probs, mask=predictions.mask, labels=labels,
+        modalities=predictions.modalities, intentions=scenario.intention_names,
+        quality=predictions.quality, quality_names=predictions.quality_names)
+
+
+def _compare(condition: str, outputs: dict[str, ClassifierOutputs],
+             config: config_dict.ConfigDict, outputs_dir: Path) -> dict[str, Any]:
+    for split, o in outputs.items():
+        save_outputs(o, outputs_dir / f"{condition}-{split}.npz")
+    result = reliability.compare_methods(outputs["calibration"], outputs["episodes"],
+                                         config.reliability)
+    log.info("fusion methods, %s: %s", condition, ", ".join(
+        f"{m} acc {r['accuracy']:.2f} nll {r['nll']:.2f}" for m, r in result.items()))
+    return result
 
 
 def versions() -> dict[str, str]:

@@ -33,6 +33,13 @@ STREAMS: dict[str, int] = {
     "stress_calibration_draws": 12,
     # experiments/speech_diagnosis.py: held-out voices' isolated keywords and sentences.
     "speech_diagnosis": 13,
+    # jaxintent reproduce, the "mixed" condition: degrading the calibration and the test
+    # episodes at each level (per level and split), and drawing each episode's level per
+    # modality (per split).
+    "reproduce_mixed_degradation": 14,
+    "reproduce_mixed_levels": 15,
+    # jaxintent stress with stress.mix_levels: each draw's level per modality.
+    "stress_mixed_levels": 16,
 }
 
 

@@ -108,3 +108,55 @@ def test_evaluate_prints_every_subset_and_rejects_bad_input(tmp_path, capsys):
     assert code == 1 and "--weights" in err
     code, _, err = run(capsys, "evaluate", str(path), "--processes", "0")
     assert code == 2 and "--processes must be ≥ 1" in err
+
+
+def test_reliability_fit_context_and_fuse_with_quality(tmp_path, capsys):
+    """A speech output that is right where its SNR is high and random where it is low:
+    the fitted context file weights it by the SNR passed on the command line."""
+    from jaxintent import reliability
+    from jaxintent.data.outputs import ClassifierOutputs, save_outputs
+
+    rng = np.random.default_rng(0)
+    n, k = 400, 3
+    labels = rng.integers(k, size=n)
+    snr = rng.uniform(-5, 25, n)
+    said = np.where(snr > 10, labels, rng.integers(k, size=n))
+    lp = np.full((n, 2, k), np.log(0.1))
+    lp[np.arange(n), 0, said] = np.log(0.8)
+    lp[:, 1] = np.log(1 / 3)
+    lp[np.arange(n), 1, labels] = np.log(0.4)
+    lp[:, 1] -= np.log(np.exp(lp[:, 1]).sum(-1, keepdims=True))
+    quality = np.zeros((n, 2, 1), np.float32)
+    quality[:, 0, 0] = snr
+    path = save_outputs(ClassifierOutputs(lp.astype(np.float32), np.ones((n, 2), bool), labels,
+                                          ("speech", "gaze"), ("board", "tomato", "towel"),
+                                          quality, (("snr_db",), ())), tmp_path / "cal.npz")
+    params = tmp_path / "ctx.json"
+    code, out, err = run(capsys, "reliability", "fit", str(path), "--method", "context",
+                         "--out", str(params))
+    assert code == 0, err
+    assert "--quality" in out and "snr_db" in out
+    table = write(tmp_path, "d.csv", "modality,board,tomato,towel\nspeech,0.8,0.1,0.1\n"
+                                     "gaze,0.2,0.4,0.4\n")
+    weights = {}
+    for value in (-5, 25):
+        code, out, err = run(capsys, "fuse", table, "--params", str(params), "--quality",
+                             f"speech.snr_db={value}", "--json")
+        assert code == 0, err
+        result = json.loads(out)
+        weights[value] = result["fusion"]["weights"]["speech"]
+    assert weights[25] > 1 > weights[-5]
+    loaded = reliability.load_params(params, modalities=("speech", "gaze"),
+                                     intentions=("board", "tomato", "towel"))
+    assert isinstance(loaded, reliability.ContextPoolParams)
+    code, _, err = run(capsys, "fuse", table, "--params", str(params))
+    assert code == 1 and "--quality" in err and "speech.snr_db" in err
+    code, _, err = run(capsys, "fuse", table, "--params", str(params), "--quality",
+                       "speech.volume=3")
+    assert code == 1 and "MODALITY.SIGNAL=VALUE" in err
+    no_quality = save_outputs(ClassifierOutputs(lp.astype(np.float32), np.ones((n, 2), bool),
+                                                labels, ("speech", "gaze"),
+                                                ("board", "tomato", "towel")),
+                              tmp_path / "plain.npz")
+    code, _, err = run(capsys, "reliability", "fit", str(no_quality), "--method", "context")
+    assert code == 1 and "no quality signals" in err

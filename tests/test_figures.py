@@ -25,8 +25,8 @@ MODALITIES = ("speech", "gesture", "gaze", "objects")
 INTENTIONS = ("board", "tomato", "potato", "roll", "bowl", "dressing", "coke", "towel",
               "stand_up")
 FIGURES = ("subsets.png", "entropy_per_example.png", "reliability_diagram.png",
-           "risk_coverage.png", "confusion.png", "fusion_methods.png", "early_intention.png",
-           "gesture_primitives.png")
+           "risk_coverage.png", "confusion.png", "fusion_methods.png", "context_weights.png",
+           "early_intention.png", "gesture_primitives.png")
 TOLERANCE = 2.0  # pixels: antialiasing may put a glyph's edge a pixel past the canvas
 
 
@@ -138,10 +138,25 @@ def _fusion_methods(rng):
              "ece": float(rng.uniform(0.0, 0.2)), "aurc": float(rng.uniform(0.0, 0.05))}
         return r if weights is None else {**r, "weights": weights}
 
+    def context(n=40):
+        signals = {"speech": ("snr_db", "keyword_margin"), "gesture": ("log_likelihood",),
+                   "gaze": ("missing_fraction", "spread_deg", "nearest_deg"),
+                   "objects": ("detected", "in_area")}
+        available = {m: rng.random(n) < 0.9 for m in MODALITIES}
+        return {**method(),
+                "weights": {m: [float(w) if ok else None for w, ok in
+                                zip(rng.uniform(0.1, 2.0, n), available[m], strict=True)]
+                            for m in MODALITIES},
+                "quality": {m: {s: [float(v) if ok else None for v, ok in
+                                    zip(rng.normal(size=n), available[m], strict=True)]
+                                for s in signals[m]} for m in MODALITIES},
+                "levels": {"names": ["clean", "harsh", "noisy"],
+                           **{m: rng.integers(3, size=n).tolist() for m in MODALITIES}}}
+
     return {c: {"iop": method(),
                 "weighted": method({m: float(rng.uniform(0.2, 1.5)) for m in MODALITIES}),
-                "dirichlet": method()}
-            for c in ("clean", "gaze_offset", "speech_noise")}
+                "dirichlet": method(), "context": context()}
+            for c in ("clean", "gaze_offset", "speech_noise", "mixed")}
 
 
 def _early_curves(rng):

@@ -16,7 +16,8 @@ SUBSET_KEYS = {"modalities", "accuracy", "entropy_mean", "entropy_var", "score_d
                "score_difference_var", "nll", "ece", "brier", "aurc", "confusion", "per_example",
                "intervals"}
 FIGURES = ("subsets.png", "entropy_per_example.png", "reliability_diagram.png",
-           "risk_coverage.png", "confusion.png", "fusion_methods.png", "early_intention.png")
+           "risk_coverage.png", "confusion.png", "fusion_methods.png", "early_intention.png",
+           "context_weights.png")
 
 
 @pytest.fixture(scope="module")
@@ -55,11 +56,38 @@ def test_schema(run):
         for field in ("entropy", "score_difference", "prediction"):
             assert len(s["per_example"][field]) == n
     assert set(results["claims"]) == set(paper.Claims._fields)
-    assert set(results["fusion_methods"]) == {"clean", "speech_noise", "gaze_offset"}
+    assert set(results["fusion_methods"]) == {"clean", "speech_noise", "gaze_offset", "mixed"}
     for condition in results["fusion_methods"].values():
-        assert set(condition) == {"iop", "weighted", "dirichlet"}
+        assert set(condition) == {"iop", "weighted", "dirichlet", "context"}
         for scores in condition.values():
             assert {"accuracy", "nll", "ece", "aurc"} <= set(scores)
+    for comparisons in results["fusion_comparisons"].values():
+        assert set(comparisons) == {"weighted", "dirichlet", "context", "context_vs_weighted"}
+    context = results["fusion_methods"]["mixed"]["context"]
+    assert set(context["weights"]) == set(MODALITIES) == set(context["quality"])
+    assert sorted(context["levels"]["names"]) == ["clean", "harsh", "noisy"]
+
+
+def test_mixed_condition_takes_each_modality_from_its_own_level(run):
+    """A modality that drew the clean level has its clean prediction; the objects, which no
+    level degrades, always do; the degradable ones drew every level somewhere."""
+    from jaxintent.data import load_outputs
+
+    out, results = run
+    clean = load_outputs(out / "outputs" / "clean-episodes.npz")
+    mixed = load_outputs(out / "outputs" / "mixed-episodes.npz")
+    levels = np.load(out / "outputs" / "mixed-episodes-levels.npz")["levels"]
+    assert levels.shape == clean.mask.shape
+    names = list(clean.modalities)
+    assert (levels[:, names.index("objects")] == 0).all()
+    at_clean = levels == 0
+    np.testing.assert_array_equal(mixed.log_probs[at_clean], clean.log_probs[at_clean])
+    np.testing.assert_array_equal(mixed.quality[at_clean], clean.quality[at_clean])
+    speech = names.index("speech")
+    assert not np.allclose(mixed.log_probs[~at_clean[:, speech], speech],
+                           clean.log_probs[~at_clean[:, speech], speech])
+    assert results["fusion_methods"]["mixed"]["context"]["levels"]["speech"] == \
+        levels[:, speech].tolist()
 
 
 def test_numbers_are_internally_consistent(run):

@@ -30,6 +30,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         "'jaxintent reliability fit' instead of the Independent Opinion Pool "
                         "(the file's modalities must be among the parameters', its "
                         "intentions the same)")
+    parser.add_argument("--quality", default=None, metavar="M.SIGNAL=V,...",
+                        help="each modality's quality signals, for a context-conditioned "
+                        "--params file, e.g. speech.snr_db=3,speech.keyword_margin=0.2 (every "
+                        "signal the file names for the table's modalities)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
 
 
@@ -47,6 +51,8 @@ def run(args: argparse.Namespace) -> int:
             validate_weights(weights, len(modalities), name="--weights")
         if args.params is not None and weights is not None:
             raise ValueError("--weights and --params exclude each other")
+        if args.quality is not None and args.params is None:
+            raise ValueError("--quality needs a context-conditioned --params file")
         with np.errstate(divide="ignore"):
             log_probs = values if args.log else np.log(values)
         if args.params is None:
@@ -56,7 +62,8 @@ def run(args: argparse.Namespace) -> int:
                       "weights": None if weights is None
                       else dict(zip(modalities, weights.tolist(), strict=True))}
         else:
-            fused, fusion = _fuse_learned(args.params, modalities, intentions, log_probs)
+            fused, fusion = _fuse_learned(args.params, modalities, intentions, log_probs,
+                                          args.quality)
     except ValueError as e:
         print(f"jaxintent fuse: {e}", file=sys.stderr)
         return 1
@@ -97,8 +104,8 @@ def _describe(fusion: dict) -> str:
              if isinstance(weights, dict) else None)
     if fusion["params"] is None:
         return f"weights applied (--weights): {named}"
-    how = {"weighted": "weighted log opinion pool",
-           "dirichlet": "Dirichlet fusion model"}[fusion["method"]]
+    how = {"weighted": "weighted log opinion pool", "dirichlet": "Dirichlet fusion model",
+           "context": "context-conditioned pool"}[fusion["method"]]
     line = f"learned reliability applied (--params {fusion['params']}, {how})"
     if named is not None:
         line += f": weights {named}, temperature {fusion['temperature']:.4g}"
@@ -109,9 +116,11 @@ def _describe(fusion: dict) -> str:
     return line
 
 
-def _fuse_learned(path: str, modalities, intentions, log_probs: np.ndarray):
+def _fuse_learned(path: str, modalities, intentions, log_probs: np.ndarray,
+                  quality: str | None = None):
     """Fuses the table with a parameter file of ``jaxintent reliability fit``: the table's
-    rows go to their modalities' places, modalities the table lacks are masked.
+    rows go to their modalities' places, modalities the table lacks are masked; a
+    context-conditioned file takes each modality's signals from ``quality`` (``--quality``).
 
     Returns:
       ``(fused, fusion)``: [K] fused log-probabilities and what was applied (method, the
@@ -122,7 +131,8 @@ def _fuse_learned(path: str, modalities, intentions, log_probs: np.ndarray):
     from jaxintent import reliability
 
     try:
-        known = [str(m) for m in json.loads(Path(path).read_text()).get("modalities", [])]
+        record = json.loads(Path(path).read_text())
+        known = [str(m) for m in record.get("modalities", [])]
     except (OSError, json.JSONDecodeError, AttributeError) as e:
         raise ValueError(f"--params {path}: not a parameter file of `jaxintent reliability "
                          f"fit` ({e})") from None
@@ -142,7 +152,45 @@ def _fuse_learned(path: str, modalities, intentions, log_probs: np.ndarray):
         fusion.update(method="weighted", temperature=float(params.temperature),
                       weights=({m: float(w[known.index(m)]) for m in modalities}
                                if w.ndim == 1 else "per modality and intention"))
-    return reliability.fuse_learned(params, jnp.asarray(full), jnp.asarray(mask)), fusion
+    signals = None
+    if isinstance(params, reliability.ContextPoolParams):
+        names = {str(m): list(v) for m, v in record.get("quality", {}).items()}
+        signals = parse_quality(quality, modalities, names, params.kernel.shape[-1])
+        signals = signals[[modalities.index(m) if m in modalities else 0 for m in known]]
+        w = np.asarray(reliability.context_weights(params, jnp.asarray(signals)))
+        fusion.update(method="context", weights={m: float(w[known.index(m)])
+                                                 for m in modalities}, temperature=1.0)
+    return reliability.fuse_learned(params, jnp.asarray(full), jnp.asarray(mask),
+                                    quality=None if signals is None
+                                    else jnp.asarray(signals)), fusion
+
+
+def parse_quality(text: str | None, modalities, names: dict[str, list[str]], width: int
+                  ) -> np.ndarray:
+    """``--quality speech.snr_db=3,...`` as [M, Q] signals in the file's column order
+    (``names``: modality → its signals); every signal of the table's modalities needed."""
+    if text is None:
+        raise ValueError("--params holds a context-conditioned pool, whose weights come "
+                         "from quality signals: pass them with --quality, e.g. "
+                         + ",".join(f"{m}.{s}=..." for m in modalities for s in names.get(m, [])))
+    out = np.full((len(modalities), width), np.nan)
+    for item in text.split(","):
+        key, sep, value = item.partition("=")
+        modality, dot, signal = key.strip().partition(".")
+        if not sep or not dot or modality not in modalities or signal not in names.get(
+                modality, []):
+            raise ValueError(f"--quality: {item!r} must be MODALITY.SIGNAL=VALUE with a "
+                             f"signal the parameters know: {names}")
+        try:
+            out[modalities.index(modality), names[modality].index(signal)] = float(value)
+        except ValueError:
+            raise ValueError(f"--quality: {item!r}: {value!r} is not a number") from None
+    for i, m in enumerate(modalities):
+        missing = [s for c, s in enumerate(names.get(m, [])) if not np.isfinite(out[i, c])]
+        if missing:
+            named = ", ".join(f"{m}.{s}" for s in missing)
+            raise ValueError(f"--quality: no finite value for {named}")
+    return np.nan_to_num(out, nan=0.0).astype(np.float32)
 
 
 def parse_weights(text: str | None, modalities: tuple[str, ...]) -> np.ndarray | None:

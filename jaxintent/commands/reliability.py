@@ -13,9 +13,10 @@ from jaxintent.reliability import METHODS
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.description = (
         "Learn how far to trust each modality when fusing: a weighted log opinion pool "
-        "(one weight per modality, or per modality and intention) or a Dirichlet fusion "
-        "model, fitted on classifier outputs of a calibration split (e.g. "
-        "runs/<run>/outputs/clean-calibration.npz written by `jaxintent reproduce`).")
+        "(one weight per modality, or per modality and intention), a Dirichlet fusion "
+        "model, or a context-conditioned pool (weights from each observation's quality "
+        "signals), fitted on classifier outputs of a calibration split (e.g. "
+        "runs/<run>/outputs/mixed-calibration.npz written by `jaxintent reproduce`).")
     actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
     fit = actions.add_parser("fit", help="fit reliability parameters and write them as JSON",
                              description="Fit on a saved set of classifier outputs (.npz: "
@@ -25,7 +26,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "them in Python with jaxintent.reliability.load_params.")
     fit.add_argument("outputs", help="classifier outputs of the calibration split (.npz)")
     fit.add_argument("--method", choices=METHODS, default="weighted",
-                     help="weighted log opinion pool (default) or Dirichlet fusion model")
+                     help="weighted log opinion pool (default), Dirichlet fusion model, or "
+                     "context-conditioned pool (needs quality signals in OUTPUTS)")
     fit.add_argument("--out", type=Path, default=None,
                      help="parameter file to write (default: beside OUTPUTS, named "
                      "<OUTPUTS stem>-<method>.json)")
@@ -46,20 +48,30 @@ def run(args: argparse.Namespace) -> int:
         if "reliability" not in config:
             raise ValueError(f"config {args.config!r} has no `reliability` section")
         outputs = load_outputs(args.outputs)
-        fit = {"weighted": reliability.fit_weights,
-               "dirichlet": reliability.fit_dirichlet}[args.method]
-        params = fit(outputs.log_probs, outputs.mask, outputs.labels, config.reliability)
+        arrays = (outputs.log_probs, outputs.mask, outputs.labels)
+        if args.method == "context":
+            if outputs.quality is None:
+                raise ValueError(f"{args.outputs}: holds no quality signals (keys 'quality', "
+                                 "'quality_names'), which --method context learns from")
+            params = reliability.fit_context(*arrays, outputs.quality, config.reliability)
+        else:
+            fit = {"weighted": reliability.fit_weights,
+                   "dirichlet": reliability.fit_dirichlet}[args.method]
+            params = fit(*arrays, config.reliability)
     except ValueError as e:
         print(f"jaxintent reliability fit: {e}", file=sys.stderr)
         return 1
     lp, mask = jnp.asarray(outputs.log_probs, jnp.float32), jnp.asarray(outputs.mask)
     labels = jnp.asarray(outputs.labels)
+    quality = None if outputs.quality is None else jnp.asarray(outputs.quality)
     nll = {"iop": float(metrics.nll(fuse(lp, mask), labels)),
-           args.method: float(metrics.nll(reliability.fuse_learned(params, lp, mask), labels))}
+           args.method: float(metrics.nll(reliability.fuse_learned(params, lp, mask,
+                                                                   quality=quality), labels))}
     source = Path(args.outputs)
     out = args.out or source.with_name(f"{source.stem}-{args.method}.json")
     path = reliability.save_params(
         params, out, modalities=outputs.modalities, intentions=outputs.intentions,
+        quality_names=outputs.quality_names if args.method == "context" else None,
         fit={"outputs": str(source), "examples": outputs.num_examples,
              "config": config.reliability.to_dict(), "calibration_nll": nll})
     print(f"fitted the {args.method} model on {outputs.num_examples} examples of "
@@ -75,7 +87,25 @@ def run(args: argparse.Namespace) -> int:
             flag = ",".join(f"{n}={w:.4g}" for n, w in zip(outputs.modalities, effective,
                                                             strict=True))
             print(f"use with: jaxintent fuse FILE --weights {flag}")
+    if isinstance(params, reliability.ContextPoolParams):
+        _print_context(params, outputs)
     print(f"wrote {path}")
-    print(f"use with: jaxintent fuse FILE --params {path}, or jaxintent stress --set "
-          f"stress.reliability={path}")
+    quality = " --quality MODALITY.SIGNAL=VALUE,..." if args.method == "context" else ""
+    print(f"use with: jaxintent fuse FILE --params {path}{quality}, or jaxintent stress "
+          f"--set stress.reliability={path}")
     return 0
+
+
+def _print_context(params, outputs) -> None:
+    """Each modality's weight at its average signals, and the weight's slope per signal."""
+    import numpy as np
+
+    from jaxintent.reliability import positive
+
+    bias, kernel = np.asarray(params.raw_bias), np.asarray(params.kernel)
+    scale = np.asarray(params.scale)
+    for i, name in enumerate(outputs.modalities):
+        slopes = ", ".join(f"{s} {kernel[i, c] / scale[i, c]:+.3g}/unit"
+                           for c, s in enumerate(outputs.quality_names[i]))
+        print(f"  {name:<10} weight {float(positive(bias[i])):.4f} at its mean signals"
+              + (f"; logit slope {slopes}" if slopes else ""))

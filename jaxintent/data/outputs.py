@@ -16,6 +16,11 @@ field                 dtype      contents
 ``labels``            str        [N] the true intention of each example, by name
 ``modalities``        str        [M] modality names, in the order of the M axis
 ``intentions``        str        [K] intention names, in the order of the K axis
+``quality``           float      optional (version 2): [N, M, Q] each observation's
+                                 quality signals (``Modality.quality``), finite; a
+                                 modality's columns past its own signals hold 0
+``quality_names``     str        with ``quality``: [M, Q] the signal in each column, ``""``
+                                 where a modality has fewer than Q
 ====================  =========  =========================================================
 
 Labels are stored as names, so a file survives a reordering of the scenario's intentions.
@@ -39,9 +44,10 @@ from jaxintent.data._npz import read_npz, write_npz
 from jaxintent.validation import validate_distribution, validate_labels
 
 FORMAT = "jaxintent-classifier-outputs"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2 added the optional quality signals
 FIELDS = ("format", "format_version", "log_probs", "mask", "labels", "modalities",
           "intentions")
+OPTIONAL = ("quality", "quality_names")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,6 +63,9 @@ class ClassifierOutputs:
       labels: [N] int32 true intention indices into ``intentions``.
       modalities: the M modality names.
       intentions: the K intention names.
+      quality: [N, M, Q] float32 quality signals of each observation, or ``None``.
+      quality_names: with ``quality``, per modality the names of its signals (at most Q;
+        its further columns are padding and hold 0).
     """
 
     log_probs: np.ndarray
@@ -64,6 +73,8 @@ class ClassifierOutputs:
     labels: np.ndarray
     modalities: tuple[str, ...]
     intentions: tuple[str, ...]
+    quality: np.ndarray | None = None
+    quality_names: tuple[tuple[str, ...], ...] = ()
 
     def __post_init__(self):
         checked = check_arrays(self.log_probs, self.mask, self.labels,
@@ -77,6 +88,11 @@ class ClassifierOutputs:
                 raise ValueError(f"ClassifierOutputs: field {field!r} must hold {count} "
                                  f"distinct names (axis of log_probs), got {list(names)}")
             object.__setattr__(self, field, names)
+        if self.quality is not None or self.quality_names:
+            quality, names = check_quality_signals(self.quality, self.quality_names,
+                                                   self.log_probs.shape[:2], self.mask)
+            object.__setattr__(self, "quality", quality)
+            object.__setattr__(self, "quality_names", names)
 
     @property
     def num_examples(self) -> int:
@@ -124,15 +140,54 @@ def check_arrays(log_probs, mask, labels, *, num_intentions: int | None = None,
     return np.where(mask[..., None], lp, 0).astype(lp.dtype), mask, labels
 
 
+def check_quality_signals(quality, names, shape: tuple[int, int], mask: np.ndarray,
+                          *, name: str = "ClassifierOutputs"
+                          ) -> tuple[np.ndarray, tuple[tuple[str, ...], ...]]:
+    """Checks quality signals [N, M, Q] and their names (per modality, at most Q each).
+
+    Returns float32 signals (0 in unavailable rows and padding columns) and the names as
+    tuples. Raises ``ValueError`` naming the field and the first bad index.
+    """
+    if quality is None:
+        raise ValueError(f"{name}: field 'quality_names' is given without 'quality'")
+    q = np.asarray(quality)
+    if q.ndim != 3 or q.shape[:2] != tuple(shape) or q.dtype.kind not in "fiu":
+        raise ValueError(f"{name}: field 'quality' must be a float array [N, M, Q] with "
+                         f"[N, M] = {list(shape)}, got dtype {q.dtype} and shape {q.shape}")
+    names = tuple(tuple(str(s) for s in row) for row in names)
+    if len(names) != shape[1]:
+        raise ValueError(f"{name}: field 'quality_names' must name the signals of each of "
+                         f"the {shape[1]} modalities, got {len(names)} entries")
+    for m, row in enumerate(names):
+        if len(row) > q.shape[2] or len(set(row)) != len(row) or "" in row:
+            raise ValueError(f"{name}: field 'quality_names'[{m}] must hold at most "
+                             f"{q.shape[2]} distinct non-empty names, got {list(row)}")
+    bad = ~np.isfinite(q) & mask[..., None]
+    if bad.any():
+        n, m, c = (int(i) for i in np.argwhere(bad)[0])
+        raise ValueError(f"{name}: field 'quality' must be finite where available; "
+                         f"quality[{n}, {m}, {c}] = {q[n, m, c]}")
+    used = np.arange(q.shape[2])[None, :] < np.array([len(r) for r in names])[:, None]
+    keep = mask[..., None] & used[None]
+    return np.where(keep, q, 0.0).astype(np.float32), names
+
+
 def save_outputs(outputs: ClassifierOutputs, path: str | Path) -> Path:
     """Writes ``outputs`` as an ``.npz`` in the format above (the same outputs give the
     same bytes); returns the path."""
     path = Path(path)
-    write_npz(path, {"format": np.asarray(FORMAT), "format_version": np.int64(FORMAT_VERSION),
-                      "log_probs": outputs.log_probs, "mask": outputs.mask,
-                      "labels": np.asarray(outputs.intentions, dtype=str)[outputs.labels],
-                      "modalities": np.asarray(outputs.modalities, dtype=str),
-                      "intentions": np.asarray(outputs.intentions, dtype=str)})
+    arrays = {"format": np.asarray(FORMAT), "format_version": np.int64(FORMAT_VERSION),
+              "log_probs": outputs.log_probs, "mask": outputs.mask,
+              "labels": np.asarray(outputs.intentions, dtype=str)[outputs.labels],
+              "modalities": np.asarray(outputs.modalities, dtype=str),
+              "intentions": np.asarray(outputs.intentions, dtype=str)}
+    if outputs.quality is not None:
+        width = outputs.quality.shape[2]
+        arrays["quality"] = outputs.quality
+        arrays["quality_names"] = np.asarray(
+            [list(row) + [""] * (width - len(row)) for row in outputs.quality_names],
+            dtype=str).reshape(len(outputs.modalities), width)
+    write_npz(path, arrays)
     return path
 
 
@@ -174,10 +229,29 @@ def load_outputs(path: str | Path) -> ClassifierOutputs:
                              f"'intentions' {list(intentions)}")
     labels = np.asarray([index[name] for name in fields["labels"].tolist()], np.int32)
     modalities = tuple(fields["modalities"].tolist())
+    quality, quality_names = None, ()
+    if "quality" in arrays or "quality_names" in arrays:
+        quality, quality_names = _quality_fields(path, arrays)
     try:
         return ClassifierOutputs(fields["log_probs"], fields["mask"], labels, modalities,
-                                 intentions)
+                                 intentions, quality, quality_names)
     except ValueError as e:
         # The constructor names its fields, which are the file's keys of the same names.
         message = str(e).removeprefix("ClassifierOutputs: ")
         raise ValueError(f"{path}: {message.replace('field ', 'key ', 1)}") from None
+
+
+def _quality_fields(path: Path, arrays) -> tuple[np.ndarray, tuple[tuple[str, ...], ...]]:
+    """The optional keys ``quality`` and ``quality_names`` of a file (both or neither)."""
+    missing = [f for f in OPTIONAL if f not in arrays]
+    if missing:
+        raise ValueError(f"{path}: key {missing[0]!r} is missing; 'quality' and "
+                         "'quality_names' come together")
+    names = arrays["quality_names"]
+    if names.dtype.kind != "U" or names.ndim != 2:
+        raise ValueError(f"{path}: key 'quality_names' must be a 2-D array [M, Q] of names, "
+                         f"got dtype {names.dtype} and shape {names.shape}")
+    if names.shape[1] != np.asarray(arrays["quality"]).shape[-1]:
+        raise ValueError(f"{path}: key 'quality_names' has {names.shape[1]} columns, key "
+                         f"'quality' {np.asarray(arrays['quality']).shape[-1]}")
+    return arrays["quality"], tuple(tuple(n for n in row if n) for row in names.tolist())

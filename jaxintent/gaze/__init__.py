@@ -22,6 +22,10 @@ sees the recording's first ``T - before_end * 250`` samples and classifies the m
 their last ``last_samples`` valid samples, fewer early on; below ``min_valid_samples``
 valid samples the cut is unavailable (never an error: the stream waits for more gaze).
 
+Quality signals (:func:`quality_signals`, for context-conditioned fusion weights): the
+share of missing samples in the last ``last_samples``, the spread of the directions the
+mean ray averages, and the angle between the mean ray and the location it points nearest to.
+
 :data:`MODALITY` is the gaze classifier as a :class:`jaxintent.modality.Modality`.
 """
 
@@ -35,15 +39,17 @@ from jaxintent.gaze._classifier import (
     save,
 )
 from jaxintent.gaze._features import features, mean_ray, prefix_features, ray_distances
+from jaxintent.gaze._quality import QUALITY_NAMES, quality, quality_signals
 from jaxintent.modality import Modality, quick_fit
 from jaxintent.svm import SVMParams, predict_log_proba
 
-__all__ = ["MODALITY", "SVMParams", "default_config", "features", "fit", "load", "mean_ray",
-           "predict_episodes", "predict_log_proba", "predict_prefix", "prefix_features",
-           "ray_distances", "save"]
+__all__ = ["MODALITY", "QUALITY_NAMES", "SVMParams", "default_config", "features", "fit",
+           "load", "mean_ray", "predict_episodes", "predict_log_proba", "predict_prefix",
+           "prefix_features", "quality", "quality_signals", "ray_distances", "save"]
 
 
 MODALITY = Modality(name="gaze", train_field="gaze", episode_field="gaze",
                     default_config=default_config, fit=quick_fit(fit),
                     predict_episodes=predict_episodes, save=save, load=load,
-                    predict_prefix=predict_prefix)
+                    predict_prefix=predict_prefix, quality_names=QUALITY_NAMES,
+                    quality=quality)

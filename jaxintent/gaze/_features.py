@@ -37,19 +37,34 @@ def mean_ray(directions: jax.Array, eye: jax.Array, last: int,
       ``(origin [3], direction [3] unit, num_valid [])``: the mean eye position, the
       normalised mean unit direction, and the number of valid (observed) samples.
     """
+    valid, use, unit = latest_valid(directions, eye, last, observed)
+    count = jnp.maximum(jnp.sum(use), 1)
+    direction = jnp.sum(unit, axis=0)
+    direction = direction / jnp.linalg.norm(direction)
+    origin = jnp.sum(jnp.where(use[:, None], eye, 0.0), axis=0) / count
+    return origin, direction, jnp.sum(valid)
+
+
+def latest_valid(directions: jax.Array, eye: jax.Array, last: int,
+                 observed: jax.Array | None = None):
+    """The samples :func:`mean_ray` averages: the validity rule and the window, in one home.
+
+    Args:
+      directions, eye, last, observed: as for :func:`mean_ray`.
+
+    Returns:
+      ``(valid [T] bool, use [T] bool, unit [T, 3])``: the valid (observed) samples, the
+      latest ``last`` of them, and their unit directions (zero where not used).
+    """
     norm = jnp.linalg.norm(directions, axis=-1, keepdims=True)
     valid = (jnp.all(jnp.isfinite(directions), axis=-1) & jnp.all(jnp.isfinite(eye), axis=-1)
              & (norm[:, 0] > 0))
     if observed is not None:
         valid = valid & observed
     rank_from_end = jnp.cumsum(valid[::-1])[::-1]          # 1 at the latest valid sample
-    use = (valid & (rank_from_end <= last))[:, None]
-    count = jnp.maximum(jnp.sum(use), 1)
-    unit = jnp.where(use, directions / jnp.where(use, norm, 1.0), 0.0)
-    direction = jnp.sum(unit, axis=0)
-    direction = direction / jnp.linalg.norm(direction)
-    origin = jnp.sum(jnp.where(use, eye, 0.0), axis=0) / count
-    return origin, direction, jnp.sum(valid)
+    use = valid & (rank_from_end <= last)
+    unit = jnp.where(use[:, None], directions / jnp.where(use[:, None], norm, 1.0), 0.0)
+    return valid, use, unit
 
 
 def ray_distances(origin: jax.Array, direction: jax.Array, points: jax.Array) -> jax.Array:
@@ -106,7 +121,18 @@ def features(recordings: GazeRecordings, scenario: Scenario, config: config_dict
     dtype = jnp.result_type(float)
     x, num_valid = _features(jnp.asarray(directions, dtype), jnp.asarray(eye, dtype),
                              jnp.asarray(scenario.locations, dtype), last=int(config.last_samples))
-    x, num_valid = np.array(x), np.asarray(num_valid)
+    x, available = np.array(x), available_recordings(num_valid, config)
+    x[~available] = np.nan
+    return x, available
+
+
+def available_recordings(num_valid, config: config_dict.ConfigDict) -> np.ndarray:
+    """[N] bool: recordings with at least ``min_valid_samples`` valid samples.
+
+    Raises:
+      ValueError: with ``too_few_samples="error"``, if some recording has fewer.
+    """
+    num_valid = np.asarray(num_valid)
     available = num_valid >= config.min_valid_samples
     if config.too_few_samples == "error" and not available.all():
         bad = np.flatnonzero(~available)
@@ -115,8 +141,7 @@ def features(recordings: GazeRecordings, scenario: Scenario, config: config_dict
             f"gaze.min_valid_samples={config.min_valid_samples} (recording: valid samples "
             f"{dict(zip(bad[:5].tolist(), num_valid[bad[:5]].tolist(), strict=True))}); set "
             f"gaze.too_few_samples='mask' to leave gaze out of such episodes instead")
-    x[~available] = np.nan
-    return x, available
+    return available
 
 
 @functools.partial(jax.jit, static_argnames="last")

@@ -11,8 +11,10 @@ marginalised over the reach's unknown total duration.
 The names below are the public API; the modules behind them are private. ``promp`` is a
 public namespace (Probabilistic Movement Primitives: ``gesture.promp.fit_weights``,
 ``gesture.promp.time_normalise``, ...), like ``optax.tree``. The Gaussian algebra lives
-in the core module :mod:`jaxintent.gaussian` and is re-exported here. :data:`MODALITY`
-is the gesture classifier as a :class:`jaxintent.modality.Modality`.
+in the core module :mod:`jaxintent.gaussian` and is re-exported here. :func:`quality` is
+the reach's quality signal for context-conditioned fusion weights: the end point's
+log-likelihood under the best primitive. :data:`MODALITY` is the gesture classifier as a
+:class:`jaxintent.modality.Modality`.
 """
 
 import warnings
@@ -26,6 +28,7 @@ from jaxintent.gesture._interaction import (
     ROBOT_DOFS,
     MoIPParams,
     condition_on_end_point,
+    end_point_log_likelihoods,
     end_point_log_proba,
     fit,
     human_primitive,
@@ -38,15 +41,17 @@ from jaxintent.gesture._interaction import (
 from jaxintent.gesture._partial import PrefixPosterior, duration_grid, prefix_posterior
 from jaxintent.gesture._prefixes import PrefixPredictions, predict_prefix, predict_prefixes
 from jaxintent.gesture._promp import ProMP
+from jaxintent.gesture._quality import QUALITY_NAMES, quality
 from jaxintent.modality import Modality
 
 __all__ = [
-    "HUMAN_DOFS", "MODALITY", "ROBOT_DOFS", "MoIPParams", "PrefixPosterior",
+    "HUMAN_DOFS", "MODALITY", "QUALITY_NAMES", "ROBOT_DOFS", "MoIPParams", "PrefixPosterior",
     "PrefixPredictions", "ProMP", "condition_gaussian", "condition_on_end_point",
-    "conditioning_gain", "default_config", "duration_grid", "em", "end_point_log_proba",
-    "fit", "fit_em", "human_primitive", "load", "mvn_log_prob", "plot_primitives",
-    "predict_episodes", "predict_log_proba", "predict_prefix", "predict_prefixes",
-    "prefix_posterior", "promp", "robot_primitive", "save",
+    "conditioning_gain", "default_config", "duration_grid", "em",
+    "end_point_log_likelihoods", "end_point_log_proba", "fit", "fit_em", "human_primitive",
+    "load", "mvn_log_prob", "plot_primitives", "predict_episodes", "predict_log_proba",
+    "predict_prefix", "predict_prefixes", "prefix_posterior", "promp", "quality",
+    "robot_primitive", "save",
 ]
 
 
@@ -60,7 +65,8 @@ def _fit_modality(data, scenario, config, *, key, progress=False) -> MoIPParams:
 MODALITY = Modality(name="gesture", train_field="gesture", episode_field="gesture",
                     default_config=default_config, fit=_fit_modality,
                     predict_episodes=predict_episodes, save=save, load=load,
-                    predict_prefix=predict_prefix)
+                    predict_prefix=predict_prefix, quality_names=QUALITY_NAMES,
+                    quality=quality)
 
 
 def plot_primitives(params, reaches, scenario, path, *, intention=0, num_conditioned=4):

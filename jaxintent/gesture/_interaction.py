@@ -184,19 +184,26 @@ def _joint_weights(trajectories, centers, width, ridge):
 
 
 @jax.jit
+def end_point_log_likelihoods(params: MoIPParams, end_point: jax.Array) -> jax.Array:
+    """[K] ``log N(y; H μ_k, H Σ_k Hᵀ + R)``: the wrist end point y [3] under each
+    intention's primitive, before the prior (vmap over end points as for
+    :func:`end_point_log_proba`)."""
+    H = _end_point_observation(params)
+
+    def log_likelihood(mean, cov):
+        return mvn_log_prob(end_point, H @ mean, H @ cov @ H.T + params.noise_cov)
+
+    return jax.vmap(log_likelihood)(params.mean, params.cov)
+
+
+@jax.jit
 def end_point_log_proba(params: MoIPParams, end_point: jax.Array) -> jax.Array:
     """[K] intention log-probabilities given the wrist's last observed position [3].
 
     The jit-able core of :func:`predict_log_proba`; vmap it over many end points (the
     per-intention predictive covariances are then factorised once).
     """
-    H = _end_point_observation(params)
-
-    def log_likelihood(mean, cov):
-        return mvn_log_prob(end_point, H @ mean, H @ cov @ H.T + params.noise_cov)
-
-    log_joint = params.log_prior + jax.vmap(log_likelihood)(params.mean, params.cov)
-    return jax.nn.log_softmax(log_joint)
+    return jax.nn.log_softmax(params.log_prior + end_point_log_likelihoods(params, end_point))
 
 
 def predict_log_proba(params: MoIPParams, human_trajectory, *, min_samples: int = 2
@@ -238,6 +245,21 @@ def predict_episodes(params: MoIPParams, episodes: Episodes, scenario: Scenario,
       ValueError: if the scenario's K differs from the mixture's, the number of
         trajectories differs from the number of episodes, or a trajectory is not [T, 3].
     """
+    ends, available = episode_end_points(params, episodes, scenario, config)
+    log_probs = jax.vmap(end_point_log_proba, in_axes=(None, 0))(
+        params, jnp.asarray(ends, params.mean.dtype))
+    mask = jnp.asarray(available)
+    return jnp.where(mask[:, None], log_probs, UNAVAILABLE), mask
+
+
+def episode_end_points(params: MoIPParams, episodes: Episodes, scenario: Scenario, config
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """``(ends [E, 3], available [E] bool)``: each episode's last wrist point, zero where
+    its trajectory is unusable (too short, NaN), as :func:`predict_episodes` reads them.
+
+    Raises:
+      ValueError: as :func:`predict_episodes` does.
+    """
     trajectories = episode_trajectories(params, episodes, scenario)
     ends = np.zeros((len(trajectories), HUMAN_DOFS))
     available = np.zeros(len(trajectories), bool)
@@ -248,10 +270,7 @@ def predict_episodes(params: MoIPParams, episodes: Episodes, scenario: Scenario,
                              f"[T, {HUMAN_DOFS}], got shape {x.shape}")
         if promp.trajectory_problem(x, HUMAN_DOFS, config.min_samples) is None:
             ends[i], available[i] = x[-1], True
-    log_probs = jax.vmap(end_point_log_proba, in_axes=(None, 0))(
-        params, jnp.asarray(ends, params.mean.dtype))
-    mask = jnp.asarray(available)
-    return jnp.where(mask[:, None], log_probs, UNAVAILABLE), mask
+    return ends, available
 
 
 def episode_trajectories(params: MoIPParams, episodes: Episodes, scenario: Scenario):

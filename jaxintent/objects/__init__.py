@@ -10,6 +10,9 @@ unavailable observations, :mod:`jaxintent.modality`). The scene is visible from 
 episode's start, so streaming (:func:`predict_prefix`) gives the batch prediction at
 every cut.
 
+Quality signals (:func:`quality_signals`, for context-conditioned fusion weights): the
+number of detected objects and the number of them in the working area.
+
 :data:`MODALITY` is the scene-object classifier as a :class:`jaxintent.modality.Modality`.
 """
 
@@ -22,14 +25,17 @@ from jaxintent.objects._classifier import (
     predict_prefix,
     save,
 )
-from jaxintent.objects._features import area_distances, features
+from jaxintent.objects._features import area_distances, features, in_area
+from jaxintent.objects._quality import QUALITY_NAMES, quality, quality_signals
 from jaxintent.svm import SVMParams, predict_log_proba
 
-__all__ = ["MODALITY", "SVMParams", "area_distances", "default_config", "features", "fit",
-           "load", "predict_episodes", "predict_log_proba", "predict_prefix", "save"]
+__all__ = ["MODALITY", "QUALITY_NAMES", "SVMParams", "area_distances", "default_config",
+           "features", "fit", "in_area", "load", "predict_episodes", "predict_log_proba",
+           "predict_prefix", "quality", "quality_signals", "save"]
 
 
 MODALITY = Modality(name="objects", train_field="objects", episode_field="objects",
                     default_config=default_config, fit=quick_fit(fit),
                     predict_episodes=predict_episodes, save=save, load=load,
-                    predict_prefix=predict_prefix)
+                    predict_prefix=predict_prefix, quality_names=QUALITY_NAMES,
+                    quality=quality)

@@ -30,8 +30,18 @@ def area_distances(positions: jax.Array, present: jax.Array, center: jax.Array,
       ``outside_distance``.
     """
     distance = jnp.linalg.norm(positions[:, :2] - center[None], axis=-1)
-    inside = present & (distance <= radius)
-    return jnp.where(inside, distance, outside_distance)
+    return jnp.where(in_area(positions, present, center, radius), distance, outside_distance)
+
+
+def in_area(positions: jax.Array, present: jax.Array, center: jax.Array,
+            radius: float) -> jax.Array:
+    """[n_objects] bool: detected and within ``radius`` of ``center`` horizontally.
+
+    Args:
+      positions, present, center, radius: as for :func:`area_distances`.
+    """
+    distance = jnp.linalg.norm(positions[:, :2] - center[None], axis=-1)
+    return present & (distance <= radius)
 
 
 _area_distances = jax.jit(jax.vmap(area_distances, in_axes=(0, 0, None, None, None)))
@@ -43,6 +53,21 @@ def features(placements: ObjectPlacements, scenario: Scenario,
 
     Returns:
       ``(X [N, n_objects], available [N])`` numpy arrays; every scene is available.
+
+    Raises:
+      ValueError: for malformed placements or ``outside_distance`` not beyond the radius.
+    """
+    positions, present = checked(placements, scenario, config)
+    dtype = jnp.result_type(float)
+    x = _area_distances(jnp.asarray(positions, dtype), jnp.asarray(present),
+                        jnp.asarray(scenario.working_area_center, dtype),
+                        scenario.working_area_radius, config.outside_distance)
+    return np.asarray(x), np.ones(positions.shape[0], bool)
+
+
+def checked(placements: ObjectPlacements, scenario: Scenario,
+            config: config_dict.ConfigDict) -> tuple[np.ndarray, np.ndarray]:
+    """``(positions [N, n_objects, 3], present [N, n_objects] bool)`` numpy arrays.
 
     Raises:
       ValueError: for malformed placements or ``outside_distance`` not beyond the radius.
@@ -62,8 +87,4 @@ def features(placements: ObjectPlacements, scenario: Scenario,
                          f"{positions.shape[:2]}, got {present.dtype} {present.shape}")
     if not np.isfinite(positions[present]).all():
         raise ValueError("object placements: positions of detected objects must be finite")
-    dtype = jnp.result_type(float)
-    x = _area_distances(jnp.asarray(positions, dtype), jnp.asarray(present),
-                        jnp.asarray(scenario.working_area_center, dtype), radius,
-                        config.outside_distance)
-    return np.asarray(x), np.ones(positions.shape[0], bool)
+    return positions, present

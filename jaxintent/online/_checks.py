@@ -119,7 +119,7 @@ def validate_fusion(num_modalities: int, num_intentions: int, weights, log_prior
 
 
 def _check_params(params, m: int, k: int) -> None:
-    from jaxintent.reliability import DirichletParams, WeightedPoolParams
+    from jaxintent.reliability import ContextPoolParams, DirichletParams, WeightedPoolParams
 
     if isinstance(params, WeightedPoolParams):
         shape = np.shape(params.raw_weights)
@@ -131,6 +131,10 @@ def _check_params(params, m: int, k: int) -> None:
         if shape != (m, k, k):
             raise ValueError(f"params.raw_alpha: expected shape [M, K, K] = ({m}, {k}, {k}), "
                              f"got {shape}")
+    elif isinstance(params, ContextPoolParams):
+        raise TypeError("params: a context-conditioned pool needs each observation's quality "
+                        "signals, which the streaming state does not compute from prefixes; "
+                        "use reliability.WeightedPoolParams or DirichletParams here")
     else:
         raise TypeError(f"params: expected reliability.WeightedPoolParams or "
                         f"reliability.DirichletParams, got {type(params).__name__}")

@@ -10,7 +10,7 @@ import numpy as np
 from ml_collections import config_dict
 
 from jaxintent.data.types import Dataset, Episodes
-from jaxintent.modality import Modality, check_predictions, training_data
+from jaxintent.modality import Modality, check_predictions, check_quality, training_data
 from jaxintent.pipeline import registry
 from jaxintent.scenario import Scenario
 from jaxintent.timing import Timings
@@ -34,11 +34,22 @@ class Classifiers(NamedTuple):
 
 
 class Predictions(NamedTuple):
-    """Per-modality log-probabilities of a set of episodes."""
+    """Per-modality log-probabilities of a set of episodes, and each observation's quality
+    signals (``Modality.quality``; what context-conditioned fusion weights read)."""
 
     log_probs: np.ndarray       # [E, M, K] float32; unavailable rows hold 0
     mask: np.ndarray            # [E, M] bool availability
     modalities: tuple[str, ...]  # the M names
+    # [E, M, Q] float32, Q = the most signals any modality has; a modality's columns past
+    # its own count, and unavailable rows, hold 0. None: not computed.
+    quality: np.ndarray | None = None
+    quality_names: tuple[tuple[str, ...], ...] = ()  # per modality, its columns' names
+
+
+def quality_names(modalities) -> tuple[tuple[str, ...], ...]:
+    """Each modality's quality-signal names, in the order of ``modalities``."""
+    return tuple(tuple(m.quality_names) if m.quality is not None else ()
+                 for m in modalities)
 
 
 def train(dataset: Dataset, config: config_dict.ConfigDict, *, key: jax.Array,
@@ -76,8 +87,8 @@ def train(dataset: Dataset, config: config_dict.ConfigDict, *, key: jax.Array,
 
 
 def predict(classifiers: Classifiers, episodes: Episodes, scenario: Scenario,
-            config: config_dict.ConfigDict, *, reuse: tuple[Episodes, Predictions] | None = None
-            ) -> Predictions:
+            config: config_dict.ConfigDict, *, reuse: tuple[Episodes, Predictions] | None = None,
+            quality: bool = True) -> Predictions:
     """Every modality's log-probabilities for a set of episodes.
 
     Args:
@@ -87,23 +98,38 @@ def predict(classifiers: Classifiers, episodes: Episodes, scenario: Scenario,
       config: the experiment config (each modality reads its section).
       reuse: ``(clean_episodes, clean_predictions)``: a modality whose ``episode_field``
         is the same object in ``episodes`` as in ``clean_episodes`` (a degradation that
-        left it untouched) keeps its clean predictions instead of being recomputed.
+        left it untouched) keeps its clean predictions (and quality) instead of being
+        recomputed.
+      quality: also compute each modality's quality signals (``Modality.quality``).
 
     Returns:
       :class:`Predictions`, modalities in the classifiers' order.
     """
     e, k = len(episodes.labels), scenario.num_intentions
-    log_probs = np.zeros((e, len(classifiers.modalities), k), np.float32)
-    mask = np.zeros((e, len(classifiers.modalities)), bool)
+    names = quality_names(classifiers.modalities)
+    m = len(classifiers.modalities)
+    log_probs = np.zeros((e, m, k), np.float32)
+    mask = np.zeros((e, m), bool)
+    signals = np.zeros((e, m, max(map(len, names), default=0)), np.float32)
+    if reuse is not None and quality and reuse[1].quality is None:
+        raise ValueError("predict: quality=True, but the reused predictions have none")
     for i, modality in enumerate(classifiers.modalities):
         field = modality.episode_field
         if reuse is not None and getattr(episodes, field) is getattr(reuse[0], field):
             log_probs[:, i], mask[:, i] = reuse[1].log_probs[:, i], reuse[1].mask[:, i]
+            if quality:
+                signals[:, i] = reuse[1].quality[:, i]
             continue
-        lp, available = modality.predict_episodes(
-            classifiers.params[modality.name], episodes, scenario, _section(config, modality))
+        section = _section(config, modality)
+        params = classifiers.params[modality.name]
+        lp, available = modality.predict_episodes(params, episodes, scenario, section)
         log_probs[:, i], mask[:, i] = check_predictions(modality, lp, available, e, k)
-    return Predictions(log_probs, mask, classifiers.names)
+        if quality and names[i]:
+            q = check_quality(modality, modality.quality(params, episodes, scenario, section), e)
+            signals[:, i, :len(names[i])] = np.where(mask[:, i, None], q, 0.0)
+    if not quality:
+        return Predictions(log_probs, mask, classifiers.names)
+    return Predictions(log_probs, mask, classifiers.names, signals, names)
 
 
 def _section(config: config_dict.ConfigDict, modality: Modality) -> config_dict.ConfigDict:

@@ -18,7 +18,8 @@ _Y_LABELS = {"accuracy": "fraction of test episodes correct",
              "aurc": "area under risk–coverage curve"}
 METHOD_NAMES = {"iop": "iop: Independent Opinion Pool",
                 "weighted": "weighted: log pool, learned weight per modality",
-                "dirichlet": "dirichlet: Dirichlet fusion model (MAP)"}
+                "dirichlet": "dirichlet: Dirichlet fusion model (MAP)",
+                "context": "context: log pool, weights from quality signals"}
 
 
 def fusion_methods(results_by_condition: Mapping[str, Mapping], *,

@@ -1,8 +1,9 @@
-"""Learned reliability for fusion: a weighted log opinion pool and a Dirichlet fusion model.
+"""Learned reliability for fusion: weighted and context-conditioned log opinion pools and a
+Dirichlet fusion model.
 
 The Independent Opinion Pool (``jaxintent.fuse``) trusts each classifier's own confidence,
 and so cannot know that one is over-confident or degraded (a noisy microphone, a
-miscalibrated eye tracker). Two models here learn that trust from a calibration split, a
+miscalibrated eye tracker). Three models here learn that trust from a calibration split, a
 set of labelled examples that is neither training nor test data:
 
 * the **weighted log opinion pool** ``p(y | x) ∝ Π_m p_m(y | x_m)^(w_m / T)``, with one
@@ -15,13 +16,23 @@ set of labelled examples that is neither training nor test data:
       p(y | x_1..M) ∝ p(y) Π_m Dir(x_m; α_{m,y}),
 
   with α fitted by maximum a posteriori (the authors sample its posterior by Gibbs
-  sampling) and p(y) uniform or the calibration split's intention frequencies.
+  sampling) and p(y) uniform or the calibration split's intention frequencies;
+* the **context-conditioned opinion pool**, whose weights follow per-example quality
+  signals q_m of each modality (an SNR, the classifier's entropy, a tracker's confidence),
+  as the stream weights of audio-visual speech recognition do (Gurban et al. 2008):
 
-Both contain the Independent Opinion Pool, start from it and are shrunk towards it by
-their priors: the pool at w = 1, T = 1, the Dirichlet model at ``α_{m,y,l} = 1 + δ_{yl}``
-(then ``Dir(x; α_y) = K! · x_y``). A modality whose mask is False drops out of either
-product, as in ``fuse``. Each fit is optax L-BFGS on the full calibration split inside one
-compiled ``lax.while_loop``, deterministic, compiled once per shape.
+      p(y | x, q) ∝ Π_m p_m(y | x_m)^(w_m(q_m)),
+      w_m(q_m) = positive(b_m + Σ_j a_{m,j} (q_{m,j} − c_{m,j}) / s_{m,j}),
+
+  with the signals standardised by their calibration mean c and standard deviation s, and
+  b, a fitted by MAP (``fit_context``; ``fuse_context`` fuses).
+
+All three contain the Independent Opinion Pool, start from it and are shrunk towards it by
+their priors: the weighted pool at w = 1, T = 1, the context-conditioned pool at b = a = 0
+(every w = 1), the Dirichlet model at ``α_{m,y,l} = 1 + δ_{yl}`` (then ``Dir(x; α_y) =
+K! · x_y``). A modality whose mask is False drops out of every product, as in ``fuse``.
+Each fit is optax L-BFGS on the full calibration split inside one compiled
+``lax.while_loop``, deterministic, compiled once per shape.
 
 References:
   Trick, Koert, Peters & Rothkopf, "Multimodal uncertainty reduction for intention
@@ -30,6 +41,8 @@ References:
   AISTATS 2022 (the Dirichlet model; IOP as its special case).
   Genest & Zidek, "Combining probability distributions", Statistical Science 1986
   (weighted logarithmic opinion pools).
+  Gurban, Thiran, Drugman & Dutoit, "Dynamic modality weighting for multi-stream HMMs in
+  audio-visual speech recognition", ICMI 2008 (stream weights from SNR and entropy).
 """
 
 from __future__ import annotations
@@ -38,6 +51,12 @@ import warnings
 
 from jaxintent.reliability._compare import compare_methods
 from jaxintent.reliability._config import METHODS, METRICS, WEIGHTS, default_config
+from jaxintent.reliability._context import (
+    context_weights,
+    fit_context,
+    fuse_context,
+    select_slope_prior,
+)
 from jaxintent.reliability._files import load_params, params_to_dict, save_params
 from jaxintent.reliability._fit import fit_dirichlet, fit_weights
 from jaxintent.reliability._fuse import (
@@ -48,6 +67,7 @@ from jaxintent.reliability._fuse import (
     tile_modalities,
 )
 from jaxintent.reliability._params import (
+    ContextPoolParams,
     DirichletParams,
     WeightedPoolParams,
     positive,
@@ -55,10 +75,12 @@ from jaxintent.reliability._params import (
 )
 
 __all__ = [
-    "METHODS", "METRICS", "WEIGHTS", "DirichletParams", "WeightedPoolParams",
-    "compare_methods", "default_config", "dirichlet_log_likelihood", "fit_dirichlet",
-    "fit_weights", "fuse_dirichlet", "fuse_learned", "fuse_weighted", "load_params",
+    "METHODS", "METRICS", "WEIGHTS", "ContextPoolParams", "DirichletParams",
+    "WeightedPoolParams", "compare_methods", "context_weights", "default_config",
+    "dirichlet_log_likelihood", "fit_context", "fit_dirichlet", "fit_weights",
+    "fuse_context", "fuse_dirichlet", "fuse_learned", "fuse_weighted", "load_params",
     "params_to_dict", "plot_methods", "positive", "positive_inverse", "save_params",
+    "select_slope_prior",
     "tile_modalities",
 ]
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 from ml_collections import config_dict
 
 WEIGHTS = ("modality", "modality_intention", "none")
-METHODS = ("weighted", "dirichlet")
+METHODS = ("weighted", "dirichlet", "context")
 METRICS = ("accuracy", "nll", "ece", "aurc")
 
 
 def default_config() -> config_dict.ConfigDict:
-    """Hyper-parameters of both fits (the ``reliability`` section of a config)."""
+    """Hyper-parameters of the fits (the ``reliability`` section of a config)."""
     c = config_dict.ConfigDict()
     # One weight per modality: four numbers, well determined by a few dozen calibration
     # episodes. "modality_intention" learns a weight per modality and intention (36 for
@@ -42,7 +42,26 @@ def default_config() -> config_dict.ConfigDict:
     # are balanced, and a calibration split's frequencies say nothing about a new user);
     # True uses the calibration split's intention frequencies (the maximum-likelihood p(y)).
     c.fit_intention_prior = False
-    # L-BFGS iterations at most, and the gradient norm at which a fit stops early. Both
+    # Standard deviation of the Gaussian prior N(0, s²) on the context-conditioned pool's
+    # bias and slopes (logit units; slopes per standard deviation of a signal). Near the
+    # IOP a logit step of 1 changes a weight by a factor of about 2 (positive(±1) = 1.89,
+    # 0.45), and by e where the weight is small (softplus ≈ exp there); so s = 1 lets one
+    # signal move a weight several-fold over its usual ±2 standard deviations, from near
+    # silence at a low SNR to full trust at a high one. The prior adds (Σ b² + Σ a²) /
+    # (2 s² N) to the mean NLL: a slope of 2 costs 0.02 nats with 90 calibration
+    # examples, less than a misjudged modality costs, so the data decide. With a handful
+    # it holds the pool near the IOP: fitted on 5 synthetic examples (10 draws) the
+    # weights stay within a factor of 2.5 of 1 (median; 3.3 at worst), where a flat prior
+    # (s = 100) sends them 8- to 10³⁴-fold away (tests/test_context_pool.py).
+    c.context_prior_scale = 1.0
+    # The slopes' prior scales to choose from (same units), by cross-validation on the
+    # calibration split: a signal's effect must show on held-out calibration examples to
+    # be kept. 0.03 holds the slopes near 0, the static weighted pool (a weight per
+    # modality, the bias); 1 lets them follow the signals as freely as the bias moves.
+    # One value: no cross-validation.
+    c.context_slope_prior_scales = (0.03, 0.1, 0.3, 1.0)
+    c.context_folds = 5  # folds of that cross-validation
+    # L-BFGS iterations at most, and the gradient norm at which a fit stops early. The
     # objectives are smooth and low-dimensional (4 to 324 parameters): L-BFGS with a zoom
     # line search converges in tens of iterations, without a learning rate to tune.
     c.max_steps = 200
@@ -54,8 +73,11 @@ def _check_config(config) -> None:
     if config.weights not in WEIGHTS:
         raise ValueError(f"reliability config: weights must be one of {WEIGHTS}, got "
                          f"{config.weights!r}")
-    for field in ("weight_prior_scale", "alpha_prior_scale", "tolerance"):
-        if not config[field] > 0:
+    # context_prior_scale is checked only where present: configs written before the
+    # context-conditioned pool still fit the other two models.
+    for field in ("weight_prior_scale", "alpha_prior_scale", "context_prior_scale",
+                  "tolerance"):
+        if field in config and not config[field] > 0:
             raise ValueError(f"reliability config: {field} must be > 0, got {config[field]}")
     if not config.alpha_rate >= 0:
         raise ValueError(f"reliability config: alpha_rate must be ≥ 0, got {config.alpha_rate}")

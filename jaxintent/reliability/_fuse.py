@@ -9,7 +9,7 @@ import jax.numpy as jnp
 from jax.scipy.special import gammaln
 
 from jaxintent.fusion import LOG_PROBABILITY_FLOOR, fuse
-from jaxintent.reliability._params import DirichletParams, WeightedPoolParams
+from jaxintent.reliability._params import ContextPoolParams, DirichletParams, WeightedPoolParams
 
 
 @jax.jit
@@ -113,29 +113,55 @@ def dirichlet_log_likelihood(params: DirichletParams, log_probs: jax.Array,
     return jnp.vectorize(one, signature="(m,k),(m),()->()")(log_probs, mask, labels)
 
 
-def fuse_learned(params: WeightedPoolParams | DirichletParams, log_probs: jax.Array,
-                 mask: jax.Array | None = None) -> jax.Array:
-    """``fuse_weighted`` or ``fuse_dirichlet``, by the type of ``params`` (e.g. as loaded
-    by ``load_params``)."""
+Params = WeightedPoolParams | DirichletParams | ContextPoolParams
+
+
+def fuse_learned(params: Params, log_probs: jax.Array, mask: jax.Array | None = None,
+                 quality: jax.Array | None = None) -> jax.Array:
+    """``fuse_weighted``, ``fuse_dirichlet`` or ``fuse_context``, by the type of ``params``
+    (e.g. as loaded by ``load_params``).
+
+    Args:
+      params: the parameters of any of the three models.
+      log_probs: [..., M, K]; mask: [..., M] bool or ``None``.
+      quality: [..., M, Q] quality signals, required by the context-conditioned pool and
+        ignored by the other two (so one call site can serve every model).
+    """
     if isinstance(params, WeightedPoolParams):
         return fuse_weighted(params, log_probs, mask)
     if isinstance(params, DirichletParams):
         return fuse_dirichlet(params, log_probs, mask)
-    raise TypeError(f"expected WeightedPoolParams or DirichletParams, got {type(params)}")
+    if isinstance(params, ContextPoolParams):
+        if quality is None:
+            raise ValueError("fuse_learned: the context-conditioned pool (ContextPoolParams) "
+                             "weighs each modality by its quality signals; pass quality "
+                             "[..., M, Q]")
+        # Imported here: _context fits with _fit's optimiser, and _fit imports this module.
+        from jaxintent.reliability._context import fuse_context
+
+        return fuse_context(params, log_probs, quality, mask)
+    raise TypeError("expected WeightedPoolParams, DirichletParams or ContextPoolParams, got "
+                    f"{type(params)}")
 
 
-def tile_modalities(params: WeightedPoolParams | DirichletParams, repeats: int
-                    ) -> WeightedPoolParams | DirichletParams:
+def tile_modalities(params: Params, repeats: int) -> Params:
     """The same parameters for ``repeats`` observations of every modality, stacked.
 
     Repeated observations (a robot asking again) are independent given the intention, as
     the modalities are, so pooling them is fusing [repeats · M] modalities whose
     parameters repeat: ``fuse_learned(tile_modalities(p, R), log_probs.reshape(R * M, K))``
-    weights every observation like its modality and counts the Dirichlet prior once.
+    weights every observation like its modality and counts the Dirichlet prior once. The
+    context-conditioned pool weighs each observation by its own signals:
+    ``quality.reshape(R * M, Q)``.
     """
+    def tile(x):
+        return jnp.tile(x, (repeats,) + (1,) * (x.ndim - 1))
+
     if isinstance(params, WeightedPoolParams):
-        return params._replace(raw_weights=jnp.tile(
-            params.raw_weights, (repeats,) + (1,) * (params.raw_weights.ndim - 1)))
+        return params._replace(raw_weights=tile(params.raw_weights))
     if isinstance(params, DirichletParams):
-        return params._replace(raw_alpha=jnp.tile(params.raw_alpha, (repeats, 1, 1)))
-    raise TypeError(f"expected WeightedPoolParams or DirichletParams, got {type(params)}")
+        return params._replace(raw_alpha=tile(params.raw_alpha))
+    if isinstance(params, ContextPoolParams):
+        return ContextPoolParams(*map(tile, params))
+    raise TypeError("expected WeightedPoolParams, DirichletParams or ContextPoolParams, got "
+                    f"{type(params)}")

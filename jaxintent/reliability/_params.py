@@ -1,5 +1,7 @@
-"""Parameters of both models: unconstrained fields, with the map to the constrained values
-beside them (as dynamax's parameters.py). All zeros is the Independent Opinion Pool."""
+"""Parameters of the three models: unconstrained fields, with the map to the constrained
+values beside them (as dynamax's parameters.py). All zeros is the Independent Opinion Pool
+(for the context-conditioned pool: all-zero bias and kernel, whatever the standardisation).
+"""
 
 from __future__ import annotations
 
@@ -80,3 +82,34 @@ class DirichletParams(NamedTuple):
         with np.errstate(divide="ignore"):
             return cls(jnp.asarray(np.log(alpha / (1.0 + np.eye(k))), jnp.float32),
                        jnp.asarray(np.log(prior), jnp.float32))
+
+
+class ContextPoolParams(NamedTuple):
+    """Parameters of the context-conditioned opinion pool; zero bias and kernel = the IOP.
+
+    Modality m's weight in example n depends on its quality signals q[n, m, :] (an SNR, a
+    classifier's entropy, a tracker's confidence; Q columns, zero-padded where a modality
+    has fewer signals), standardised by the calibration split's statistics:
+    ``w[n, m] = positive(raw_bias[m] + Σ_q kernel[m, q] (q[n, m, q] − center[m, q]) /
+    scale[m, q])`` (see ``context_weights``).
+
+    Attributes:
+      raw_bias: [M]; ``w = positive(raw_bias)`` at the calibration split's mean signals.
+      kernel: [M, Q]; its slope per standard deviation of each signal.
+      center: [M, Q]; the signals' calibration mean (signal units; fixed, not trained).
+      scale: [M, Q] > 0; their calibration standard deviation (signal units; fixed). A
+        padded or constant column has scale 1 and, being constant, contributes nothing.
+    """
+
+    raw_bias: jax.Array  # [M] -> w = positive(raw_bias + kernel · z), z standardised
+    kernel: jax.Array  # [M, Q] logit change per standard deviation of each signal
+    center: jax.Array  # [M, Q] signal units, calibration mean
+    scale: jax.Array  # [M, Q] signal units, calibration std (> 0)
+
+    @classmethod
+    def iop(cls, center, scale) -> ContextPoolParams:
+        """Zero bias and kernel (every weight 1: the IOP) on the given standardisation
+        (``center``, ``scale``: [M, Q])."""
+        center = jnp.asarray(center, jnp.float32)
+        return cls(jnp.zeros(center.shape[:1], jnp.float32), jnp.zeros_like(center), center,
+                   jnp.asarray(scale, jnp.float32))

@@ -67,7 +67,7 @@ class Decision(NamedTuple):
 
 
 def fused_per_ask(log_probs: jax.Array, mask: jax.Array, pool_asks: bool = True,
-                  params=None) -> jax.Array:
+                  params=None, quality: jax.Array | None = None) -> jax.Array:
     """[A + 1, K] the fused distribution after each of A + 1 observations.
 
     Args:
@@ -76,6 +76,8 @@ def fused_per_ask(log_probs: jax.Array, mask: jax.Array, pool_asks: bool = True,
       pool_asks: pool observations 0 … a for decision a (else use observation a alone).
       params: learned fusion parameters (``jaxintent.reliability``, e.g. from
         ``jaxintent reliability fit``); ``None`` is the Independent Opinion Pool.
+      quality: [A + 1, M, Q] each observation's quality signals, which context-conditioned
+        parameters (``ContextPoolParams``) need; ignored by the others.
     """
     n = log_probs.shape[0]
     asks = jnp.arange(n)
@@ -84,7 +86,9 @@ def fused_per_ask(log_probs: jax.Array, mask: jax.Array, pool_asks: bool = True,
     if params is None:
         pool = fuse
     else:
-        pool = functools.partial(reliability.fuse_learned, reliability.tile_modalities(params, n))
+        pool = functools.partial(
+            reliability.fuse_learned, reliability.tile_modalities(params, n),
+            quality=None if quality is None else quality.reshape(-1, quality.shape[-1]))
 
     def decision(selected):                         # selected: [A + 1] observations used
         return pool(flat, (mask & selected[:, None]).reshape(-1))

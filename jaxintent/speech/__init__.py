@@ -12,14 +12,19 @@ distribution.
 For streaming, ``speech.predict_prefix`` scores the same windows as audio arrives: each
 intention's keyword maximum over the windows completed so far, renormalised the same way.
 
-``MODALITY`` bundles ``fit``, ``predict_episodes``, ``predict_prefix``, ``save`` and
-``load`` for the pipeline (``jaxintent.modality.Modality``).
+Quality signals (``speech.quality``, for context-conditioned fusion weights): a blind SNR
+estimate of the sentence (``estimate_snr_db``) and the margin between the two best pooled
+keyword scores (``keyword_scores``).
+
+``MODALITY`` bundles ``fit``, ``predict_episodes``, ``predict_prefix``, ``quality``,
+``save`` and ``load`` for the pipeline (``jaxintent.modality.Modality``).
 """
 
 from jaxintent.modality import Modality
 from jaxintent.speech._checkpoint import load, save
 from jaxintent.speech._mfcc import dct_matrix, mel_filterbank, mfcc, num_frames
 from jaxintent.speech._models import MODELS, CnnTradPool2, Res8, flops_per_example, make_model
+from jaxintent.speech._quality import QUALITY_NAMES, estimate_snr_db, keyword_scores, quality
 from jaxintent.speech._spotting import (
     evaluate,
     predict_episodes,
@@ -34,12 +39,14 @@ from jaxintent.speech._types import SILENCE, UNKNOWN, SpeechModel, TrainingRecor
 MODALITY = Modality(name="speech", train_field="keywords", episode_field="speech",
                     default_config=default_config, fit=fit, predict_episodes=predict_episodes,
                     save=save, load=load, summary=SpeechModel.summary,
-                    predict_prefix=predict_prefix)
+                    predict_prefix=predict_prefix, quality_names=QUALITY_NAMES,
+                    quality=quality)
 
 __all__ = [
-    "MODALITY", "MODELS", "SILENCE", "UNKNOWN", "CnnTradPool2", "Res8", "SpeechModel",
-    "TrainingRecord", "dct_matrix", "default_config", "evaluate", "fit", "flops_per_example",
-    "load", "make_model", "mel_filterbank", "mfcc", "num_frames", "predict_episodes",
-    "predict_log_proba", "predict_prefix", "prefix_keyword_scores", "save",
-    "split_by_speaker", "window_log_probs",
+    "MODALITY", "MODELS", "QUALITY_NAMES", "SILENCE", "UNKNOWN", "CnnTradPool2", "Res8",
+    "SpeechModel", "TrainingRecord", "dct_matrix", "default_config", "estimate_snr_db",
+    "evaluate", "fit", "flops_per_example", "keyword_scores", "load", "make_model",
+    "mel_filterbank", "mfcc", "num_frames", "predict_episodes", "predict_log_proba",
+    "predict_prefix", "prefix_keyword_scores", "quality", "save", "split_by_speaker",
+    "window_log_probs",
 ]

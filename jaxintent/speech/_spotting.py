@@ -293,10 +293,17 @@ def window_log_probs(model: SpeechModel, waveform: np.ndarray, *,
 
 
 @functools.partial(jax.jit, static_argnames=("model", "temperature"))
+def _pooled(model: nn.Module, variables, windows, valid, *, temperature: float):
+    """[K] each keyword's sentence score ``log s_k``: its window log-probabilities pooled
+    (``_pool``) over the ``valid`` windows, not renormalised."""
+    keyword = jnp.where(valid[:, None], _keyword_log_probs(model, variables, windows), -jnp.inf)
+    return _pool(keyword, temperature, axis=0)
+
+
+@functools.partial(jax.jit, static_argnames=("model", "temperature"))
 def _spot(model: nn.Module, variables, windows, valid, *, temperature: float):
     """Pooled windows per keyword, renormalised over intentions: [K] log-probabilities."""
-    keyword = jnp.where(valid[:, None], _keyword_log_probs(model, variables, windows), -jnp.inf)
-    best = _pool(keyword, temperature, axis=0)
+    best = _pooled(model, variables, windows, valid, temperature=temperature)
     return best - jax.nn.logsumexp(best)
 
 

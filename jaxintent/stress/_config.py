@@ -13,6 +13,7 @@ from jaxintent.robot.backends import BACKENDS
 NOISE_FIELDS = ("speech_snr_db", "gaze_offset_deg", "end_point_std")
 DEPLOY = ("fixed", "risk")
 HANDOVER_MODES = ("predicted", "observed")  # stress.anticipation_handover
+FUSION = ("iop", "weighted", "dirichlet", "context")  # stress.fusion, stress.compare_fusion
 
 
 def default_config() -> config_dict.ConfigDict:
@@ -34,6 +35,9 @@ def default_config() -> config_dict.ConfigDict:
         # As in the main job's degraded conditions: 0 dB SNR, 8° tracker error, 4 cm.
         "harsh": {"speech_snr_db": 0.0, "gaze_offset_deg": 8.0, "end_point_std": 0.04},
     })
+    # Draw the level for each modality of an episode on its own (the microphone, the eye
+    # tracker and the hand tracking fail independently), instead of one for all.
+    c.mix_levels = False
     c.dropout = 0.1             # per modality and observation: occlusions, a missed word
     c.corrupt_fraction = 0.01   # observations with one classifier output set to NaN
     c.unreachable_fraction = 0.01  # episodes whose person sits out of the arm's reach
@@ -59,6 +63,13 @@ def default_config() -> config_dict.ConfigDict:
     # A parameter file of `jaxintent reliability fit` to fuse with instead of the
     # Independent Opinion Pool (empty: the IOP).
     c.reliability = ""
+    # Or fuse by a model fitted here, on the calibration episodes' observations: "iop"
+    # (none), "weighted", "dirichlet" or "context" (weights from each observation's quality
+    # signals). Excludes stress.reliability.
+    c.fusion = "iop"
+    # Methods (of those four) fitted the same way and compared at every coverage target,
+    # on the same test episodes (stress.json's fusion_comparison); () for none.
+    c.compare_fusion = ()
     c.ask_time = 4.0            # s an ask costs: the robot asks, the person repeats
     # Anticipatory execution (``--anticipate``): besides waiting for the reach's end, the
     # robot may commit while the person is still reaching, as soon as the streaming fused
@@ -130,6 +141,16 @@ def check_config(config: config_dict.ConfigDict) -> None:
     if int(s.anticipation_thresholds) < 2:
         raise ValueError(f"stress.anticipation_thresholds must be at least 2, got "
                          f"{s.anticipation_thresholds}")
+    for method in (s.fusion, *s.compare_fusion):
+        if method not in FUSION:
+            raise ValueError(f"stress.fusion and stress.compare_fusion take {FUSION}, got "
+                             f"{method!r}")
+    if s.fusion != "iop" and s.reliability:
+        raise ValueError("stress.fusion and stress.reliability exclude each other: fit here "
+                         "or load a parameter file, not both")
+    if s.anticipate and (s.fusion == "context" or s.mix_levels):
+        raise ValueError("stress.anticipate works with one level per episode and without "
+                         "context fusion: quality signals exist for whole observations only")
     gate_lib.check_config(config.gate)
     if s.reliability and not Path(s.reliability).is_file():
         raise ValueError(f"stress.reliability: {s.reliability}: no such file (a parameter "

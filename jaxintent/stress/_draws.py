@@ -38,32 +38,61 @@ class Draws(NamedTuple):
     end_points: np.ndarray    # [N, A + 1, 3] observed wrist end points
     hands: np.ndarray         # [N, A + 1, 3] handover targets
     unreachable: np.ndarray   # [N] bool, the person was moved out of reach
+    # [N, A + 1, M, Q] each observation's quality signals (None: the pool has none)
+    quality: np.ndarray | None = None
 
 
 def draw_episodes(pool: ObservationPool, stress: config_dict.ConfigDict, num_episodes: int,
-                  num_observations: int, num_levels: int, rng: np.random.Generator) -> Draws:
-    """Draws handover episodes from the pool (step 3 of :mod:`jaxintent.stress`)."""
+                  num_observations: int, num_levels: int, rng: np.random.Generator,
+                  level_rng: np.random.Generator | None = None) -> Draws:
+    """Draws handover episodes from the pool (step 3 of :mod:`jaxintent.stress`).
+
+    Each episode draws one noise level for all its modalities, or with
+    ``stress.mix_levels`` one per modality (from ``level_rng``; the gesture's level also
+    sets the end points). A level holds for the episode's re-asks too: the kitchen does
+    not change between asking and asking again.
+    """
     k = int(pool.labels.max()) + 1
+    m = pool.log_probs.shape[1]
     labels = rng.integers(k, size=num_episodes).astype(np.int32)
     level = rng.integers(num_levels, size=num_episodes).astype(np.int32)
+    levels = np.repeat(level[:, None], m, axis=1)
+    if stress.get("mix_levels", False):
+        if level_rng is None:
+            raise ValueError("draw_episodes: stress.mix_levels needs level_rng")
+        levels = level_rng.integers(num_levels, size=(num_episodes, m)).astype(np.int32)
     # Pool indices grouped by (label, level); every group has pool_per_intention entries.
     groups = np.full((k, num_levels, stress.pool_per_intention), -1)
     for lab in range(k):
         for lev in range(num_levels):
             groups[lab, lev] = np.flatnonzero((pool.labels == lab) & (pool.level == lev))
     pick = rng.integers(stress.pool_per_intention, size=(num_episodes, num_observations))
-    index = groups[labels[:, None], level[:, None], pick]
-    log_probs = pool.log_probs[index].copy()
+    # [N, A + 1, M]: the pool episode behind each modality's observation; without
+    # mix_levels every modality's is the same.
+    per_modality = groups[labels[:, None, None], levels[:, None, :], pick[..., None]]
+    gesture = _gesture_column()
+    index = per_modality[..., gesture]
+    columns = np.arange(m)
+    log_probs = pool.log_probs[per_modality, columns].copy()
     shape = (num_episodes, num_observations)
     corrupt = rng.random(shape) < stress.corrupt_fraction
     which = rng.integers(log_probs.shape[2], size=shape)
     log_probs[corrupt, which[corrupt]] = np.nan
-    mask = pool.mask[index] & (rng.random(log_probs.shape[:3]) >= stress.dropout)
+    dropped = rng.random(log_probs.shape[:3]) < stress.dropout
+    mask = pool.mask[per_modality, columns] & ~dropped
     unreachable = rng.random(num_episodes) < stress.unreachable_fraction
     shift = np.where(unreachable[:, None, None], [-stress.unreachable_offset, 0.0, 0.0], 0.0)
+    quality = None if pool.quality is None else pool.quality[per_modality, columns]
     return Draws(labels=labels, level=level, pool_index=index, log_probs=log_probs,
                  mask=mask, end_points=pool.end_points[index] + shift,
-                 hands=pool.hands[index] + shift, unreachable=unreachable)
+                 hands=pool.hands[index] + shift, unreachable=unreachable, quality=quality)
+
+
+def _gesture_column() -> int:
+    """The modality whose pool episode gives the end points: the gesture, in registry
+    order (the first modality if the registry has none)."""
+    names = registry.names()
+    return names.index("gesture") if "gesture" in names else 0
 
 
 def checked_observations(draws: Draws) -> tuple[np.ndarray, np.ndarray, int]:
@@ -102,6 +131,7 @@ class Calibration(NamedTuple):
     log_probs: np.ndarray   # [Nc, A + 1, M, K] (checked: finite, masked where not)
     mask: np.ndarray        # [Nc, A + 1, M]
     labels: np.ndarray      # [Nc] true intention
+    quality: np.ndarray | None = None  # [Nc, A + 1, M, Q] quality signals, or None
 
 
 @jax.jit(static_argnames="measure")
@@ -111,15 +141,21 @@ def _decide(fused, measure, thresholds):
     return jax.vmap(per_episode, in_axes=(None, None, 0))(fused, measure, thresholds)
 
 
-def fuse_observations(log_probs, mask, config: config_dict.ConfigDict, params=None
-                      ) -> jax.Array:
-    """[N, A + 1, K] the fused distribution after each observation of each episode."""
-    return jax.vmap(gate_lib.fused_per_ask, in_axes=(0, 0, None, None))(
-        jnp.asarray(log_probs), jnp.asarray(mask), bool(config.gate.pool_asks), params)
+def fuse_observations(log_probs, mask, config: config_dict.ConfigDict, params=None,
+                      quality=None) -> jax.Array:
+    """[N, A + 1, K] the fused distribution after each observation of each episode
+    (``quality`` [N, A + 1, M, Q]: for context-conditioned ``params``)."""
+    if quality is None:
+        return jax.vmap(gate_lib.fused_per_ask, in_axes=(0, 0, None, None))(
+            jnp.asarray(log_probs), jnp.asarray(mask), bool(config.gate.pool_asks), params)
+    return jax.vmap(gate_lib.fused_per_ask, in_axes=(0, 0, None, None, 0))(
+        jnp.asarray(log_probs), jnp.asarray(mask), bool(config.gate.pool_asks), params,
+        jnp.asarray(quality))
 
 
 def sweep(log_probs: np.ndarray, mask: np.ndarray, config: config_dict.ConfigDict,
-          calibration: Calibration, params=None) -> tuple[list[Setting], np.ndarray]:
+          calibration: Calibration, params=None, quality: np.ndarray | None = None
+          ) -> tuple[list[Setting], np.ndarray]:
     """All gate settings of the sweep (step 4) and the decided intention per observation.
 
     Every threshold is chosen on ``calibration`` and only applied to the test episodes
@@ -131,6 +167,8 @@ def sweep(log_probs: np.ndarray, mask: np.ndarray, config: config_dict.ConfigDic
       calibration: the calibration episodes.
       params: learned fusion parameters (``jaxintent.reliability``), or ``None`` for the
         Independent Opinion Pool.
+      quality: [N, A + 1, M, Q] the test observations' quality signals (context-
+        conditioned ``params``; the calibration episodes carry their own).
 
     Returns:
       ``(settings, intentions [N, A + 1])``: the ungated robot, the deployed gate
@@ -141,8 +179,10 @@ def sweep(log_probs: np.ndarray, mask: np.ndarray, config: config_dict.ConfigDic
     g, s = config.gate, config.stress
     n = log_probs.shape[0]
     # Fused once: every gate setting decides on the same per-observation distributions.
-    fused = fuse_observations(log_probs, mask, config, params)
-    cal_fused = fuse_observations(calibration.log_probs, calibration.mask, config, params)
+    context = quality is not None
+    fused = fuse_observations(log_probs, mask, config, params, quality if context else None)
+    cal_fused = fuse_observations(calibration.log_probs, calibration.mask, config, params,
+                                  calibration.quality if context else None)
     cal_wrong = np.asarray(jnp.argmax(cal_fused, -1)) != calibration.labels[:, None]
     intentions = np.asarray(jnp.argmax(fused, axis=-1), np.int32)
     settings = [Setting("ungated", None, None, None, np.ones(n, bool), np.zeros(n, np.int32))]

@@ -35,6 +35,8 @@ class ObservationPool(NamedTuple):
     # The streaming predictions, with ``stress.anticipate`` only (else None): at F
     # fractions of the reach (``stress.anticipation_fractions``, the last one 1.0).
     stream: StreamPool | None = None
+    # [P, M, Q] each observation's quality signals (``Predictions.quality``), or None.
+    quality: np.ndarray | None = None
 
 
 # Per pool split: the voices of its sentences and its seed streams (episodes, degradation).
@@ -100,18 +102,21 @@ def build_pool(config: config_dict.ConfigDict, classifiers: Classifiers, scenari
                   if s.anticipate else None)
         parts.append(ObservationPool(log_probs=predictions.log_probs, mask=predictions.mask,
                                      labels=labels, level=np.full(len(labels), i, np.int32),
-                                     end_points=ends, hands=hands, stream=stream))
+                                     end_points=ends, hands=hands, stream=stream,
+                                     quality=predictions.quality))
     return concatenate(parts)
 
 
 def concatenate(parts: list[ObservationPool]) -> ObservationPool:
     """One pool of the episodes of ``parts`` (their streams too, where all have one)."""
     fields = {f: np.concatenate([getattr(p, f) for p in parts])
-              for f in ObservationPool._fields if f != "stream"}
+              for f in ObservationPool._fields if f not in ("stream", "quality")}
     streams = [p.stream for p in parts]
     stream = (None if any(x is None for x in streams) else
               StreamPool(*(np.concatenate(x) for x in zip(*streams, strict=True))))
-    return ObservationPool(**fields, stream=stream)
+    quality = [p.quality for p in parts]
+    quality = None if any(q is None for q in quality) else np.concatenate(quality)
+    return ObservationPool(**fields, stream=stream, quality=quality)
 
 
 def _stream(config, classifiers: Classifiers, episodes, scenario: Scenario,

@@ -16,6 +16,7 @@ from ml_collections import config_dict
 from jaxintent import distributed, intervals, seeds
 from jaxintent.pipeline import registry, train
 from jaxintent.scenario import Scenario
+from jaxintent.stress import _fusion
 from jaxintent.stress._config import check_config
 from jaxintent.stress._draws import (
     Calibration,
@@ -54,6 +55,8 @@ class StressResults(NamedTuple):
     replicates: tuple[dict[str, Any], ...] = ()  # further seeds: their risk and deployed rows
     risk_control: dict[str, Any] | None = None   # over replicates: how often risk > alpha
     anticipation: dict[str, Any] | None = None   # stress.anticipate: early commits
+    fusion_comparison: dict[str, Any] | None = None  # stress.compare_fusion (this replicate;
+    #                                                  the main body's: over replicates too)
 
     def at_coverage(self, coverage: float = 0.9) -> dict[str, GateRow | None]:
         """Per confidence measure, its calibrated setting for ``coverage``."""
@@ -74,7 +77,8 @@ class StressResults(NamedTuple):
                 "robot": self.robot, "bad_input": self.bad_input,
                 "simulation": self.simulation, "video": self.video,
                 "replicates": list(self.replicates), "risk_control": self.risk_control,
-                "anticipation": self.anticipation, "timing_s": self.timing_s}
+                "anticipation": self.anticipation,
+                "fusion_comparison": self.fusion_comparison, "timing_s": self.timing_s}
 
 
 def _row_json(row: GateRow) -> dict[str, Any]:
@@ -134,6 +138,11 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, progress: bool = Tru
             replicates.append(_replicate_json(replicate, results))
     main = main._replace(replicates=tuple(replicates),
                          risk_control=_risk_over_replicates(main, replicates))
+    if main.fusion_comparison is not None:
+        per_replicate = [main.fusion_comparison] + [r["fusion_comparison"] for r in replicates]
+        pooled = _fusion.over_replicates(per_replicate)
+        main = main._replace(fusion_comparison={**main.fusion_comparison,
+                                                "over_replicates": pooled})
     main = main._replace(timing_s=timings.rounded(total=True))
     if distributed.is_main():
         _write(main, config, out)
@@ -173,16 +182,24 @@ def _evaluate(config, calibration_pool, test_pool, moip, scenario, out: Path,
                             "stress_calibration_draws"),
             "test": (test_pool, int(s.episodes), "stress_draws")}
     drawn = {}
-    for split, (pool, count, stream) in draw.items():
+    for i, (split, (pool, count, stream)) in enumerate(draw.items()):
         drawn[split] = draw_episodes(pool, s, count, int(g.max_asks) + 1, len(s.noise_levels),
-                                     seeds.rng(config.seed, stream, replicate))
+                                     seeds.rng(config.seed, stream, replicate),
+                                     seeds.rng(config.seed, "stress_mixed_levels", replicate, i))
     cal_lp, cal_mask, _ = checked_observations(drawn["calibration"])
-    calibration = Calibration(cal_lp, cal_mask, drawn["calibration"].labels)
+    calibration = Calibration(cal_lp, cal_mask, drawn["calibration"].labels,
+                              drawn["calibration"].quality)
     draws = drawn["test"]
     log_probs, mask, nan_outputs = checked_observations(draws)
-    params = fusion_params(config, scenario)
+    with timings.timed("fusion_fit"):
+        params = (_fusion.fit_fusion(s.fusion, calibration, config) if s.fusion != "iop"
+                  else fusion_params(config, scenario))
+        comparison = (_fusion.compare_fusion(config, calibration, log_probs, mask,
+                                             draws.quality, draws.labels)
+                      if s.compare_fusion else None)
     with timings.timed("gate_sweep"):
-        settings, intentions = sweep(log_probs, mask, config, calibration, params)
+        settings, intentions = sweep(log_probs, mask, config, calibration, params,
+                                     draws.quality if _fusion.is_context(params) else None)
     handovers = simulate_acted(config, settings, intentions, draws, mask, moip, scenario,
                                timings, progress=progress)
     anticipation = None
@@ -203,7 +220,7 @@ def _evaluate(config, calibration_pool, test_pool, moip, scenario, out: Path,
         design=_design(config, test_pool, len(handovers.outcome.code)), settings=rows,
         robot=robot_summary(handovers), bad_input=bad_input(draws, handovers, nan_outputs),
         simulation=simulation_summary(config, handovers), video=video, timing_s={},
-        anticipation=anticipation)
+        anticipation=anticipation, fusion_comparison=comparison)
     if files:
         write_figure(results, out / "risk_coverage.png")
         if anticipation is not None:
@@ -216,7 +233,8 @@ def _replicate_json(replicate: int, results: StressResults) -> dict[str, Any]:
     """What a further replicate contributes: its deployed and risk-controlled rows."""
     return {"replicate": replicate,
             "settings": [_row_json(r) for r in results.settings
-                         if r.kind in ("deployed", "risk", "ungated")]}
+                         if r.kind in ("deployed", "risk", "ungated")],
+            "fusion_comparison": results.fusion_comparison}
 
 
 def _risk_over_replicates(main: StressResults, replicates: list[dict[str, Any]]
@@ -303,6 +321,8 @@ def summary(results: StressResults, out: Path | str = "") -> str:
                 f"[{saved['low']:.2f}, {saved['high']:.2f}], wrong handovers "
                 f"{row['wrong_handover_rate']:.3f} (waiting: {wait['wrong_handover_rate']:.3f})"
                 f", success {row['success_rate']:.3f} ({wait['success_rate']:.3f})")
+    if results.fusion_comparison is not None:
+        lines += _fusion.summary_lines(results.fusion_comparison)
     bad = results.bad_input
     lines.append(f"  NaN states {bad['nan_states']}, invalid {bad['invalid_handovers']}, "
                  f"unreachable {bad['unreachable_handovers']}, NaN classifier outputs masked "
@@ -325,7 +345,10 @@ def _design(config, pool: ObservationPool, handovers: int) -> dict[str, Any]:
                                  == pool.labels[pool.mask[:, i]]))
                 if pool.mask[:, i].any() else None for i, m in enumerate(names)},
         },
-        "fusion": s.reliability or "independent opinion pool",
+        "fusion": (s.reliability or "independent opinion pool") if s.fusion == "iop" else
+        f"{s.fusion}, fitted on the calibration episodes' observations",
+        "levels": "drawn per modality (stress.mix_levels)" if s.mix_levels else
+        "one per episode, for all modalities",
         "dropout_per_modality": float(s.dropout),
         "corrupt_fraction": float(s.corrupt_fraction),
         "unreachable_fraction": float(s.unreachable_fraction),

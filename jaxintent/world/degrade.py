@@ -11,7 +11,10 @@ import dataclasses
 
 import numpy as np
 
-from jaxintent.data.types import Episodes, GazeRecordings, Sentences
+from jaxintent.data.types import Episodes, GazeRecordings, Reaches, Sentences
+
+# Each degradation's setting and the Episodes field (the modality's recording) it alters.
+FIELDS = {"speech_snr_db": "speech", "gaze_offset_deg": "gaze", "reach_end_std": "gesture"}
 
 
 def mix_noise(sentences: Sentences, noise: np.ndarray, snr_db: float,
@@ -64,6 +67,27 @@ def offset_gaze(recordings: GazeRecordings, offset_deg: float,
     return dataclasses.replace(recordings, directions=out.astype(recordings.directions.dtype))
 
 
+def shift_reach_ends(reaches: Reaches, std_m: float, rng: np.random.Generator) -> Reaches:
+    """Moves where every reach ends by a random offset, ``N(0, std_m²)`` per axis.
+
+    A person who holds out a hand less precisely (a tired arm, a cluttered table) ends
+    the reach somewhere near the usual spot; the wrist trajectory bends towards the new
+    end smoothly: sample t of a T-sample reach moves by ``s(t) · offset`` with the
+    smoothstep ``s = 3u² − 2u³``, ``u = t / (T − 1)``, so the reach starts where it did.
+    The world's own scatter (``world.gesture.end_point_std``, 2 cm) is still there;
+    this adds to it, applied to the recordings as they are (yours too).
+    """
+    if not std_m >= 0:
+        raise ValueError(f"reach_end_std must be ≥ 0 m, got {std_m}")
+    moved = []
+    for x in reaches.human:
+        x = np.asarray(x)
+        u = np.linspace(0.0, 1.0, len(x))[:, None] if len(x) > 1 else np.ones((len(x), 1))
+        offset = rng.normal(0.0, std_m, 3)
+        moved.append((x + (3 * u**2 - 2 * u**3) * offset).astype(x.dtype))
+    return dataclasses.replace(reaches, human=tuple(moved))
+
+
 def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
     """Rodrigues' rotation of the rows of ``v`` (NaN rows stay NaN)."""
     cos, sin = np.cos(angle), np.sin(angle)
@@ -73,17 +97,33 @@ def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
 
 def degrade_episodes(episodes: Episodes, *, noise: np.ndarray | None = None,
                      speech_snr_db: float | None = None, gaze_offset_deg: float | None = None,
-                     rng: np.random.Generator) -> Episodes:
+                     reach_end_std: float | None = None, rng: np.random.Generator) -> Episodes:
     """Applies the chosen degradations to a set of episodes (``None`` = leave clean).
 
     ``noise`` is mixed into the speech as in :func:`mix_noise`: pass the evaluation noise
-    of the episodes' own split (:func:`jaxintent.world.evaluation_noise`).
+    of the episodes' own split (:func:`jaxintent.world.evaluation_noise`). A field no
+    degradation touches stays the same object (so its predictions can be reused).
     """
-    speech, gaze = episodes.speech, episodes.gaze
+    speech, gaze, gesture = episodes.speech, episodes.gaze, episodes.gesture
     if speech_snr_db is not None:
         if noise is None:
             raise ValueError("speech_snr_db needs noise recordings to mix in")
         speech = mix_noise(speech, noise, speech_snr_db, rng)
     if gaze_offset_deg is not None:
         gaze = offset_gaze(gaze, gaze_offset_deg, rng)
-    return dataclasses.replace(episodes, speech=speech, gaze=gaze)
+    if reach_end_std is not None:
+        gesture = shift_reach_ends(gesture, reach_end_std, rng)
+    return dataclasses.replace(episodes, speech=speech, gaze=gaze, gesture=gesture)
+
+
+def draw_levels(num_episodes: int, episode_fields, num_levels: int,
+                rng: np.random.Generator) -> np.ndarray:
+    """[E, M] int: each episode's degradation level, drawn for every modality on its own.
+
+    A kitchen's microphone, eye tracker and hand tracking fail independently: each
+    episode draws a level uniformly for each degradable modality (one whose
+    ``episode_field`` some degradation alters, :data:`FIELDS`); the others are level 0.
+    """
+    degradable = np.array([f in FIELDS.values() for f in episode_fields])
+    levels = rng.integers(num_levels, size=(num_episodes, len(degradable)))
+    return np.where(degradable[None], levels, 0).astype(np.int32)

@@ -63,7 +63,7 @@ def test_labels_by_name_survive_a_reordering_of_intentions(tmp_path):
 @pytest.mark.parametrize("change, match", [
     (lambda f: f.pop("mask"), r"missing key\(s\) \['mask'\]"),
     (lambda f: f.update(format=np.asarray("something-else")), "key 'format' must be"),
-    (lambda f: f.update(format_version=np.int64(2)), "format_version.*newer"),
+    (lambda f: f.update(format_version=np.int64(3)), "format_version.*newer"),
     (lambda f: f.update(mask=f["mask"].astype(np.int8)), "key 'mask' must be a bool"),
     (lambda f: f.update(log_probs=f["log_probs"][:, :2]), "key 'mask' must be.*\\[6, 2\\]"),
     (lambda f: f.update(log_probs=np.abs(f["log_probs"])), "key 'log_probs'.*≤ 0"),
@@ -130,3 +130,53 @@ def test_construction_checks_names_against_shapes():
     with pytest.raises(ValueError, match="ClassifierOutputs: field 'log_probs' must be a "
                        "float array"):
         ClassifierOutputs(o.log_probs[0], o.mask, o.labels, MODALITIES, INTENTIONS)
+
+
+QUALITY_NAMES = (("snr_db", "keyword_margin"), ("log_likelihood",), ())
+
+
+def with_quality(o, seed=1):
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=(o.num_examples, len(MODALITIES), 2)).astype(np.float32)
+    return ClassifierOutputs(o.log_probs, o.mask, o.labels, MODALITIES, INTENTIONS, q,
+                             QUALITY_NAMES)
+
+
+def test_quality_signals_round_trip_with_padding_and_unavailable_rows_zeroed(tmp_path):
+    o = with_quality(outputs())
+    # Padding columns (gesture's second, gaze's both) and unavailable rows hold 0.
+    assert np.all(o.quality[:, 1, 1] == 0) and np.all(o.quality[:, 2] == 0)
+    assert np.all(o.quality[~o.mask] == 0)
+    assert np.any(o.quality[o.mask[:, 0], 0] != 0)
+    back = load_outputs(save_outputs(o, tmp_path / "q.npz"))
+    np.testing.assert_array_equal(back.quality, o.quality)
+    assert back.quality_names == QUALITY_NAMES
+    # A version-1 file (no quality) still loads, without signals.
+    old = load_outputs(write(tmp_path / "v1.npz", fields(o)))
+    assert old.quality is None and old.quality_names == ()
+
+
+@pytest.mark.parametrize("change, match", [
+    (lambda a: a.pop("quality_names"), "'quality_names' is missing"),
+    (lambda a: a.update(quality=a["quality"][:, :2]), r"'quality' must be .*\[N, M\] = \[6, 3\]"),
+    (lambda a: a.update(quality_names=np.asarray([["a", "a"], ["", ""], ["", ""]])),
+     r"'quality_names'\[0\] must hold at most 2 distinct"),
+])
+def test_bad_quality_fields_are_named(tmp_path, change, match):
+    o = with_quality(outputs())
+    arrays = fields(o) | {"format_version": np.int64(2), "quality": o.quality,
+                          "quality_names": np.asarray([["snr_db", "keyword_margin"],
+                                                       ["log_likelihood", ""], ["", ""]])}
+    change(arrays)
+    with pytest.raises(ValueError, match=match):
+        load_outputs(write(tmp_path / "bad.npz", arrays))
+
+
+def test_non_finite_quality_of_an_available_row_is_named():
+    o = outputs()
+    q = np.zeros((o.num_examples, len(MODALITIES), 2), np.float32)
+    n = int(np.flatnonzero(o.mask[:, 0])[0])
+    q[n, 0, 1] = np.nan
+    with pytest.raises(ValueError, match=rf"quality\[{n}, 0, 1\] = nan"):
+        ClassifierOutputs(o.log_probs, o.mask, o.labels, MODALITIES, INTENTIONS, q,
+                          QUALITY_NAMES)

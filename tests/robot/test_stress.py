@@ -12,6 +12,7 @@ from jaxintent.gesture import predict_log_proba, predict_prefixes
 from jaxintent.pipeline.registry import MODALITIES
 from jaxintent.robot import episode, gate
 from jaxintent.stress import ObservationPool, checked_observations, draw_episodes
+from jaxintent.stress import _fusion as stress_fusion
 from jaxintent.world import reaching
 
 PER_INTENTION, LEVELS = 3, 2
@@ -243,3 +244,78 @@ def test_the_old_module_path_warns_and_forwards():
     with pytest.warns(DeprecationWarning, match="jaxintent.stress"):
         old = importlib.import_module("jaxintent.robot.stress")
     assert old.run is stress.run and old.default_config is stress.default_config
+
+
+def _quality_pool(pool, rng):
+    """``pool`` with its synthetic modality (column 0) made reliable or worthless by a
+    quality signal: where q = 1 it names the true intention, where q = 0 a random one,
+    both with 98 % confidence; the gesture's column has no signal (zeros)."""
+    k = pool.log_probs.shape[-1]
+    q = rng.integers(2, size=len(pool.labels))
+    named = np.where(q == 1, pool.labels, rng.integers(k, size=len(pool.labels)))
+    log_probs = pool.log_probs.copy()
+    log_probs[:, 0] = np.log(0.02 / (k - 1))
+    log_probs[np.arange(len(named)), 0, named] = np.log(0.98)
+    quality = np.zeros((*pool.mask.shape, 1), np.float32)
+    quality[:, 0, 0] = q
+    return pool._replace(log_probs=log_probs, quality=quality)
+
+
+def test_mixed_levels_draw_each_modality_from_its_own_level(world, pool):
+    s = _config(world, mix_levels=True, dropout=0.0, corrupt_fraction=0.0).stress
+    draws = draw_episodes(pool, s, 400, 3, LEVELS, np.random.default_rng(0),
+                          np.random.default_rng(1))
+    gesture = list(MODALITIES).index("gesture")
+    assert np.all(pool.labels[draws.pool_index] == draws.labels[:, None])
+    np.testing.assert_array_equal(draws.end_points, pool.end_points[draws.pool_index]
+                                  + np.where(draws.unreachable[:, None, None],
+                                             [-s.unreachable_offset, 0, 0], 0))
+    np.testing.assert_array_equal(draws.log_probs[..., gesture, :],
+                                  pool.log_probs[draws.pool_index, gesture])
+    # The synthetic modality (column 0) came from other pool episodes, at other levels.
+    assert not np.array_equal(draws.log_probs[..., 0, :], pool.log_probs[draws.pool_index, 0])
+    with pytest.raises(ValueError, match="level_rng"):
+        draw_episodes(pool, s, 4, 3, LEVELS, np.random.default_rng(0))
+
+
+def test_context_fusion_fitted_on_calibration_beats_the_iop_at_matched_coverage(
+        world, pool, calibration_pool, tmp_path):
+    rng = np.random.default_rng(3)
+    test, calibration = _quality_pool(pool, rng), _quality_pool(calibration_pool, rng)
+    config = _config(world, episodes=300, calibration_episodes=600, coverages=(1.0, 0.8),
+                     video_episodes=0, fusion="context", mix_levels=True,
+                     compare_fusion=("iop", "weighted", "context"), alphas=(0.2,))
+    results = stress.evaluate(config, calibration, test, world.moip, world.scenario, tmp_path,
+                              progress=False)
+    comparison = json.loads((tmp_path / "stress.json").read_text())["fusion_comparison"]
+    assert set(comparison["methods"]) == {"iop", "weighted", "context"}
+    assert set(comparison["vs_iop"]) == {"weighted", "context"}
+    rates = {m: r["wrong_decision_rate"] for m, r in comparison["methods"].items()}
+    # Where the signal says the output is worthless, only the context pool ignores it.
+    assert rates["context"][0] < rates["iop"][0] - 0.05
+    assert comparison["vs_iop"]["context"][0]["high"] < 0
+    assert "context" in results.design["fusion"]
+    assert "fusion at coverage target 1 (fitted on calibration)" in stress.summary(results)
+    first = comparison["first_observation"]
+    assert first["context"]["nll"] < first["iop"]["nll"]
+    assert first["context"]["nll_relative_vs_iop"]["high"] < 0
+    assert "nll_relative_vs_weighted" in first["context"]
+    # Over replicates: the same keys, each with a Student-t interval over the replicates.
+    again = json.loads(json.dumps(comparison))
+    again["methods"]["context"]["wrong_decision_rate"][0] += 0.01
+    summary = stress_fusion.over_replicates([comparison, again])
+    assert summary["replicates"] == 2
+    row = summary["methods"]["context"]
+    assert row["wrong_decision_rate"][0]["estimate"] == pytest.approx(
+        rates["context"][0] + 0.005)
+    assert row["wrong_decision_rate_vs_iop"][0]["replicates_whose_interval_excludes_zero"] == 2
+    assert row["first_observation"]["nll_relative_vs_iop"]["n"] == 2
+
+
+def test_stress_fusion_settings_are_checked(world):
+    for fields, match in (({"fusion": "magic"}, "stress.fusion"),
+                          ({"compare_fusion": ("iop", "magic")}, "compare_fusion"),
+                          ({"fusion": "weighted", "reliability": "x.json"}, "exclude"),
+                          ({"anticipate": True, "mix_levels": True}, "anticipate")):
+        with pytest.raises(ValueError, match=match):
+            stress.check_config(_config(world, **fields))
