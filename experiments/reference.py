@@ -213,7 +213,21 @@ def _large_lines(run, prov) -> list[str]:
             f"{len(run['labels'])} test and as many calibration episodes, "
             f"{prov['wall_time_s']:.0f} s): all four fused {_iv(acc)} accurate, ECE "
             f"{full['ece']:.3f}; the weighted pool's relative NLL change against the IOP "
-            + ", ".join(f"{c} {_iv(v)}" for c, v in weighted.items()) + "."]
+            + ", ".join(f"{c} {_iv(v)}" for c, v in weighted.items()) + "."
+            + _large_context(run)]
+
+
+def _large_context(run) -> str:
+    """The context-conditioned pool's relative NLL change in the large run (if it has one)."""
+    comparisons = {c: m for c, m in run["fusion_comparisons"].items() if "context" in m}
+    if not comparisons:
+        return ""
+    return (" The context-conditioned pool's, against the IOP: "
+            + ", ".join(f"{c} {_iv(m['context']['nll_relative'])}"
+                        for c, m in comparisons.items())
+            + "; against the weighted pool: "
+            + ", ".join(f"{c} {_iv(m['context_vs_weighted']['nll_relative'])}"
+                        for c, m in comparisons.items()) + ".")
 
 
 def _stress_lines(stress, prov) -> list[str]:
@@ -274,6 +288,20 @@ def _context_lines(stress, prov) -> list[str]:
                 + ("" if change is None else
                    f"{_iv(change[i])} | {change[i]['replicates_whose_interval_excludes_zero']}")
                 + (" |" if change is not None else " |  |"))
+    first = {m: row["first_observation"] for m, row in summary["methods"].items()}
+    parts = []
+    for method, f in first.items():
+        part = f"{method} {_iv(f['nll'])}"
+        for ref in ("iop", "weighted"):
+            rel = f.get(f"nll_relative_vs_{ref}")
+            if rel is not None:
+                part += (f", {_iv(rel)} relative to the "
+                         f"{'IOP' if ref == 'iop' else 'weighted pool'} "
+                         f"({rel['replicates_whose_interval_excludes_zero']} of "
+                         f"{summary['replicates']} replicates exclude 0)")
+        parts.append(part)
+    lines += ["", "The fused distribution of each test episode's first observation, NLL "
+              "(nats; mean over replicates [t interval]): " + "; ".join(parts) + "."]
     return lines
 
 
