@@ -64,10 +64,14 @@ def confidence(log_probs: jax.Array, measure: ConfidenceMeasure) -> jax.Array:
     raise ValueError(f"unknown confidence measure {measure!r}; use one of {CONFIDENCE_MEASURES}")
 
 
+def nll_per_example(log_probs: jax.Array, labels: jax.Array) -> jax.Array:
+    """[...] negative log-likelihood of each example's true intention (nats)."""
+    return -jnp.take_along_axis(log_probs, labels[..., None], axis=-1)[..., 0]
+
+
 def nll(log_probs: jax.Array, labels: jax.Array) -> jax.Array:
     """Mean negative log-likelihood of the true intention (nats)."""
-    picked = jnp.take_along_axis(log_probs, labels[..., None], axis=-1)[..., 0]
-    return -jnp.mean(picked)
+    return jnp.mean(nll_per_example(log_probs, labels))
 
 
 def brier(log_probs: jax.Array, labels: jax.Array) -> jax.Array:

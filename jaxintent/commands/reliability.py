@@ -48,16 +48,12 @@ def run(args: argparse.Namespace) -> int:
         if "reliability" not in config:
             raise ValueError(f"config {args.config!r} has no `reliability` section")
         outputs = load_outputs(args.outputs)
-        arrays = (outputs.log_probs, outputs.mask, outputs.labels)
-        if args.method == "context":
-            if outputs.quality is None:
-                raise ValueError(f"{args.outputs}: holds no quality signals (keys 'quality', "
-                                 "'quality_names'), which --method context learns from")
-            params = reliability.fit_context(*arrays, outputs.quality, config.reliability)
-        else:
-            fit = {"weighted": reliability.fit_weights,
-                   "dirichlet": reliability.fit_dirichlet}[args.method]
-            params = fit(*arrays, config.reliability)
+        if args.method == "context" and outputs.quality is None:
+            raise ValueError(f"{args.outputs}: holds no quality signals (keys 'quality', "
+                             "'quality_names'), which --method context learns from")
+        params = reliability.fit_method(args.method, outputs.log_probs, outputs.mask,
+                                        outputs.labels, config.reliability,
+                                        quality=outputs.quality)
     except ValueError as e:
         print(f"jaxintent reliability fit: {e}", file=sys.stderr)
         return 1

@@ -102,7 +102,7 @@ def subset_metrics(fused: jax.Array, labels, names: Sequence[tuple[str, ...]],
         pred = jnp.argmax(lp, axis=-1)
         k = lp.shape[-1]
         confusion = jnp.zeros((k, k), jnp.int32).at[labels, pred].add(1)
-        nll = -np.asarray(jnp.take_along_axis(lp, labels[:, None], axis=-1)[:, 0])
+        nll = np.asarray(metrics.nll_per_example(lp, labels))
         per_example = {"accuracy": np.asarray(pred == labels, np.float64), "nll": nll,
                        "entropy_mean": h, "score_difference_mean": sd}
         rows.append(SubsetMetrics(

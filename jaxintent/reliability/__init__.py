@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import warnings
 
-from jaxintent.reliability._compare import compare_methods
+from jaxintent.reliability._compare import compare_methods, fit_method
 from jaxintent.reliability._config import METHODS, METRICS, WEIGHTS, default_config
 from jaxintent.reliability._context import (
     context_weights,
@@ -77,7 +77,7 @@ from jaxintent.reliability._params import (
 __all__ = [
     "METHODS", "METRICS", "WEIGHTS", "ContextPoolParams", "DirichletParams",
     "WeightedPoolParams", "compare_methods", "context_weights", "default_config",
-    "dirichlet_log_likelihood", "fit_context", "fit_dirichlet", "fit_weights",
+    "dirichlet_log_likelihood", "fit_context", "fit_dirichlet", "fit_method", "fit_weights",
     "fuse_context", "fuse_dirichlet", "fuse_learned", "fuse_weighted", "load_params",
     "params_to_dict", "plot_methods", "positive", "positive_inverse", "save_params",
     "select_slope_prior",

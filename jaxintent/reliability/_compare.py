@@ -9,7 +9,7 @@ from ml_collections import config_dict
 from jaxintent import metrics
 from jaxintent.data.outputs import ClassifierOutputs
 from jaxintent.fusion import fuse
-from jaxintent.reliability._config import METRICS
+from jaxintent.reliability._config import METHODS, METRICS
 from jaxintent.reliability._context import (
     context_weights,
     fit_context,
@@ -58,12 +58,7 @@ def compare_methods(calibration: ClassifierOutputs, test: ClassifierOutputs,
     mask, labels = jnp.asarray(test.mask), jnp.asarray(test.labels)
     fused = {"iop": fuse(lp, mask), "weighted": fuse_weighted(weighted, lp, mask),
              "dirichlet": fuse_dirichlet(dirichlet, lp, mask)}
-    results = {method: {name: float(getattr(metrics, name)(f, labels)) for name in METRICS}
-               for method, f in fused.items()}
-    for method, f in fused.items():
-        results[method]["per_example"] = {
-            "nll": (-jnp.take_along_axis(f, labels[:, None], axis=-1)[:, 0]).tolist(),
-            "correct": metrics.correct(f, labels).astype(int).tolist()}
+    results = {method: _scores(f, labels) for method, f in fused.items()}
     named = params_to_dict(weighted, calibration.modalities, calibration.intentions)
     results["weighted"]["weights"] = named["weights"]
     if config.temperature:
@@ -88,17 +83,11 @@ def _context(calibration: ClassifierOutputs, test: ClassifierOutputs,
     """The context-conditioned pool's scores, parameters and test weights."""
     arrays = (calibration.log_probs, calibration.mask, calibration.labels, calibration.quality)
     slope_prior, cv = select_slope_prior(*arrays, config)
-    chosen = config.copy_and_resolve_references()
-    chosen.context_slope_prior_scales = (slope_prior,)
-    params = fit_context(*arrays, chosen)
+    params = fit_context(*arrays, config, slope_prior_scale=slope_prior)
     lp = jnp.asarray(test.log_probs, jnp.float32)
     quality = jnp.asarray(test.quality)
     mask, labels = jnp.asarray(test.mask), jnp.asarray(test.labels)
-    fused = fuse_context(params, lp, quality, mask)
-    scores = {name: float(getattr(metrics, name)(fused, labels)) for name in METRICS}
-    scores["per_example"] = {
-        "nll": (-jnp.take_along_axis(fused, labels[:, None], axis=-1)[:, 0]).tolist(),
-        "correct": metrics.correct(fused, labels).astype(int).tolist()}
+    scores = _scores(fuse_context(params, lp, quality, mask), labels)
     weights = np.asarray(context_weights(params, quality))
     scores["weights"] = {m: [float(w) if ok else None for w, ok in zip(weights[:, i],
                                                                       test.mask[:, i],
@@ -114,3 +103,32 @@ def _context(calibration: ClassifierOutputs, test: ClassifierOutputs,
     scores["params"] = params_to_dict(params, calibration.modalities, calibration.intentions,
                                       quality_names=calibration.quality_names)
     return scores
+
+
+def _scores(fused, labels) -> dict:
+    """One method's test scores: :data:`METRICS` and the per-example NLL and correctness
+    that paired comparisons read."""
+    scores = {name: float(getattr(metrics, name)(fused, labels)) for name in METRICS}
+    scores["per_example"] = {"nll": metrics.nll_per_example(fused, labels).tolist(),
+                             "correct": metrics.correct(fused, labels).astype(int).tolist()}
+    return scores
+
+
+def fit_method(method: str, log_probs, mask, labels, config: config_dict.ConfigDict, *,
+               quality=None):
+    """Fits the model ``method`` of :data:`METHODS` on a calibration split: ``fit_weights``,
+    ``fit_dirichlet`` or (with ``quality`` [N, M, Q]) ``fit_context``.
+
+    Raises:
+      ValueError: for an unknown method, or ``"context"`` without quality signals.
+    """
+    if method == "weighted":
+        return fit_weights(log_probs, mask, labels, config)
+    if method == "dirichlet":
+        return fit_dirichlet(log_probs, mask, labels, config)
+    if method == "context":
+        if quality is None:
+            raise ValueError("the context-conditioned pool learns from quality signals; "
+                             "none were given")
+        return fit_context(log_probs, mask, labels, quality, config)
+    raise ValueError(f"unknown reliability method {method!r}; use one of {METHODS}")

@@ -17,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 from ml_collections import config_dict
 
+from jaxintent import metrics
 from jaxintent.fusion import fuse
 from jaxintent.reliability._config import _check_config
 from jaxintent.reliability._fit import _check_calibration, _minimise
@@ -89,8 +90,8 @@ def fuse_context(params: ContextPoolParams, log_probs: jax.Array, quality: jax.A
     return jnp.vectorize(one, signature="(m,k),(m,q),(m)->(k)")(log_probs, quality, mask)
 
 
-def fit_context(log_probs, mask, labels, quality, config: config_dict.ConfigDict
-                ) -> ContextPoolParams:
+def fit_context(log_probs, mask, labels, quality, config: config_dict.ConfigDict, *,
+                slope_prior_scale: float | None = None) -> ContextPoolParams:
     """Fits the context-conditioned opinion pool by MAP on a calibration split.
 
     Each signal column is standardised by its mean and standard deviation over the
@@ -104,10 +105,11 @@ def fit_context(log_probs, mask, labels, quality, config: config_dict.ConfigDict
     available keeps weight 1. With the slopes held at 0 the pool is a static weighted
     pool, so a strong slope prior falls back to one weight per modality.
 
-    The slopes' prior scale is ``config.context_slope_prior_scales`` if it holds one value;
-    with several, the one of least held-out NLL in ``context_folds``-fold cross-validation
-    on this split (:func:`select_slope_prior`), so that how far the weights may follow the
-    signals is decided by the calibration data, not tuned on test data.
+    The slopes' prior scale is ``slope_prior_scale`` if given, else
+    ``config.context_slope_prior_scales`` if it holds one value; with several, the one of
+    least held-out NLL in ``context_folds``-fold cross-validation on this split
+    (:func:`select_slope_prior`), so that how far the weights may follow the signals is
+    decided by the calibration data, not tuned on test data.
 
     Args:
       log_probs: [N, M, K] per-modality log-probabilities of the calibration examples.
@@ -116,13 +118,16 @@ def fit_context(log_probs, mask, labels, quality, config: config_dict.ConfigDict
       quality: [N, M, Q] quality signals, zero-padded where a modality has fewer than Q;
         finite everywhere (where a modality is unavailable any finite value will do).
       config: the ``reliability`` section (see ``default_config``).
+      slope_prior_scale: the slopes' prior scale, chosen already (e.g. by
+        :func:`select_slope_prior`); ``None``: as above.
 
     Returns:
       The fitted ``ContextPoolParams``.
     """
-    slope_prior, _ = select_slope_prior(log_probs, mask, labels, quality, config)
-    return _fit_prepared(*_prepare(log_probs, mask, labels, quality, config), config,
-                         slope_prior)
+    prepared = _prepare(log_probs, mask, labels, quality, config)
+    if slope_prior_scale is None:
+        slope_prior_scale, _ = _select(prepared, config)
+    return _fit_prepared(*prepared, config, slope_prior_scale)
 
 
 def select_slope_prior(log_probs, mask, labels, quality, config: config_dict.ConfigDict
@@ -135,10 +140,14 @@ def select_slope_prior(log_probs, mask, labels, quality, config: config_dict.Con
     fitted F times with one fold left out (a zero example weight, so one compilation
     serves every fold) and scored on it.
     """
+    return _select(_prepare(log_probs, mask, labels, quality, config), config)
+
+
+def _select(prepared, config) -> tuple[float, dict[float, float]]:
+    """:func:`select_slope_prior` on checked arrays (``_prepare``'s)."""
     candidates = [float(s) for s in config.context_slope_prior_scales]
     if len(candidates) == 1:
         return candidates[0], {}
-    prepared = _prepare(log_probs, mask, labels, quality, config)
     lp, mask, labels, quality = prepared[:4]
     folds = np.arange(len(labels)) % int(config.context_folds)
     scores = {}
@@ -147,8 +156,8 @@ def select_slope_prior(log_probs, mask, labels, quality, config: config_dict.Con
         for f in range(int(config.context_folds)):
             train = jnp.asarray(folds != f, jnp.float32)
             params = _fit_prepared(*prepared, config, slope_prior, train)
-            nll = -jnp.take_along_axis(fuse_context(params, lp, quality, mask),
-                                       jnp.asarray(labels)[:, None], axis=-1)[:, 0]
+            nll = metrics.nll_per_example(fuse_context(params, lp, quality, mask),
+                                          jnp.asarray(labels))
             held_out.append(np.asarray(nll)[folds == f])
         scores[slope_prior] = float(np.concatenate(held_out).mean())
     return min(scores, key=scores.get), scores
@@ -199,7 +208,7 @@ def _context_objective(params, log_probs, mask, labels, quality, bias_prior, slo
     """The MAP objective of ``fit_context``: the weighted mean NLL plus the priors, over
     the examples' total weight (1 each, 0 for a fold held out)."""
     fused = fuse_context(params, log_probs, quality, mask)
-    nll = -jnp.take_along_axis(fused, labels[:, None], axis=-1)[:, 0]
+    nll = metrics.nll_per_example(fused, labels)
     total = jnp.sum(example_weights)
     penalty = (jnp.sum(params.raw_bias**2) / (2 * bias_prior**2)
                + jnp.sum(params.kernel**2) / (2 * slope_prior**2))

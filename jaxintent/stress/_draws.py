@@ -144,13 +144,12 @@ def _decide(fused, measure, thresholds):
 def fuse_observations(log_probs, mask, config: config_dict.ConfigDict, params=None,
                       quality=None) -> jax.Array:
     """[N, A + 1, K] the fused distribution after each observation of each episode
-    (``quality`` [N, A + 1, M, Q]: for context-conditioned ``params``)."""
-    if quality is None:
-        return jax.vmap(gate_lib.fused_per_ask, in_axes=(0, 0, None, None))(
-            jnp.asarray(log_probs), jnp.asarray(mask), bool(config.gate.pool_asks), params)
+    (``quality`` [N, A + 1, M, Q]: what context-conditioned ``params`` read; the others
+    ignore it)."""
+    quality = None if quality is None else jnp.asarray(quality)
     return jax.vmap(gate_lib.fused_per_ask, in_axes=(0, 0, None, None, 0))(
         jnp.asarray(log_probs), jnp.asarray(mask), bool(config.gate.pool_asks), params,
-        jnp.asarray(quality))
+        quality)
 
 
 def sweep(log_probs: np.ndarray, mask: np.ndarray, config: config_dict.ConfigDict,
@@ -167,8 +166,9 @@ def sweep(log_probs: np.ndarray, mask: np.ndarray, config: config_dict.ConfigDic
       calibration: the calibration episodes.
       params: learned fusion parameters (``jaxintent.reliability``), or ``None`` for the
         Independent Opinion Pool.
-      quality: [N, A + 1, M, Q] the test observations' quality signals (context-
-        conditioned ``params``; the calibration episodes carry their own).
+      quality: [N, A + 1, M, Q] the test observations' quality signals, or ``None``
+        (context-conditioned ``params`` need them; the calibration episodes carry their
+        own).
 
     Returns:
       ``(settings, intentions [N, A + 1])``: the ungated robot, the deployed gate
@@ -179,10 +179,9 @@ def sweep(log_probs: np.ndarray, mask: np.ndarray, config: config_dict.ConfigDic
     g, s = config.gate, config.stress
     n = log_probs.shape[0]
     # Fused once: every gate setting decides on the same per-observation distributions.
-    context = quality is not None
-    fused = fuse_observations(log_probs, mask, config, params, quality if context else None)
+    fused = fuse_observations(log_probs, mask, config, params, quality)
     cal_fused = fuse_observations(calibration.log_probs, calibration.mask, config, params,
-                                  calibration.quality if context else None)
+                                  calibration.quality)
     cal_wrong = np.asarray(jnp.argmax(cal_fused, -1)) != calibration.labels[:, None]
     intentions = np.asarray(jnp.argmax(fused, axis=-1), np.int32)
     settings = [Setting("ungated", None, None, None, np.ones(n, bool), np.zeros(n, np.int32))]

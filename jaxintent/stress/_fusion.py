@@ -28,27 +28,17 @@ def fit_fusion(method: str, calibration: Calibration, config: config_dict.Config
     """Parameters of ``method`` fitted on the calibration episodes (``None``: the IOP)."""
     from jaxintent import reliability
 
+    if method not in FUSION:
+        raise ValueError(f"stress fusion must be one of {FUSION}, got {method!r}")
     if method == "iop":
         return None
-    lp = calibration.log_probs.reshape(-1, *calibration.log_probs.shape[2:])
-    mask = calibration.mask.reshape(-1, calibration.mask.shape[-1])
-    labels = np.repeat(calibration.labels, calibration.log_probs.shape[1])
-    if method == "weighted":
-        return reliability.fit_weights(lp, mask, labels, config.reliability)
-    if method == "dirichlet":
-        return reliability.fit_dirichlet(lp, mask, labels, config.reliability)
-    if method == "context":
-        if calibration.quality is None:
-            raise ValueError("stress fusion 'context' needs quality signals in the pool")
-        quality = calibration.quality.reshape(-1, *calibration.quality.shape[2:])
-        return reliability.fit_context(lp, mask, labels, quality, config.reliability)
-    raise ValueError(f"stress fusion must be one of {FUSION}, got {method!r}")
-
-
-def is_context(params) -> bool:
-    from jaxintent import reliability
-
-    return isinstance(params, reliability.ContextPoolParams)
+    observations = calibration.log_probs.shape[1]
+    quality = (None if calibration.quality is None
+               else calibration.quality.reshape(-1, *calibration.quality.shape[2:]))
+    return reliability.fit_method(
+        method, calibration.log_probs.reshape(-1, *calibration.log_probs.shape[2:]),
+        calibration.mask.reshape(-1, calibration.mask.shape[-1]),
+        np.repeat(calibration.labels, observations), config.reliability, quality=quality)
 
 
 def compare_fusion(config: config_dict.ConfigDict, calibration: Calibration,
@@ -71,10 +61,9 @@ def compare_fusion(config: config_dict.ConfigDict, calibration: Calibration,
                            "vs_iop": {}, "first_observation": {}}
     for method in config.stress.compare_fusion:
         params = fit_fusion(method, calibration, config)
-        context = is_context(params)
-        fused = fuse_observations(log_probs, mask, config, params, quality if context else None)
+        fused = fuse_observations(log_probs, mask, config, params, quality)
         cal = fuse_observations(calibration.log_probs, calibration.mask, config, params,
-                                calibration.quality if context else None)
+                                calibration.quality)
         best = np.asarray(metrics.confidence(cal, measure)).max(axis=1)
         thresholds = gate_lib.calibrate_thresholds(best, coverages)
         decision = _decide(fused, measure, jnp.asarray(thresholds, jnp.float32))
@@ -85,8 +74,7 @@ def compare_fusion(config: config_dict.ConfigDict, calibration: Calibration,
                                   "coverage": act.mean(axis=1).tolist(),
                                   "wrong_decision_rate": wrong[method].mean(axis=1).tolist()}
         first = fused[:, 0]  # the first observation alone: the fused distribution's quality
-        nll[method] = -np.asarray(jnp.take_along_axis(first, jnp.asarray(labels)[:, None],
-                                                      axis=-1))[:, 0]
+        nll[method] = np.asarray(metrics.nll_per_example(first, jnp.asarray(labels)))
         out["first_observation"][method] = {
             "nll": float(nll[method].mean()),
             "accuracy": float(np.mean(np.asarray(jnp.argmax(first, -1)) == labels)),
@@ -118,10 +106,7 @@ def over_replicates(comparisons: list[dict[str, Any]]) -> dict[str, Any]:
                         for i in range(len(first["coverages"]))]
         if method in first["vs_iop"]:
             row["wrong_decision_rate_vs_iop"] = [
-                {**intervals.across_seeds([c["vs_iop"][method][i]["estimate"]
-                                           for c in comparisons]).to_json(),
-                 "replicates_whose_interval_excludes_zero": sum(
-                     c["vs_iop"][method][i]["excludes_zero"] for c in comparisons)}
+                _pooled([c["vs_iop"][method][i] for c in comparisons])
                 for i in range(len(first["coverages"]))]
         out["methods"][method] = row
         single = [c["first_observation"][method] for c in comparisons]
@@ -129,11 +114,16 @@ def over_replicates(comparisons: list[dict[str, Any]]) -> dict[str, Any]:
                                                                 ).to_json()
                                     for key in ("nll", "accuracy", "ece")}
         for key in (k for k in single[0] if k.startswith("nll_relative_vs_")):
-            row["first_observation"][key] = {
-                **intervals.across_seeds([f[key]["estimate"] for f in single]).to_json(),
-                "replicates_whose_interval_excludes_zero": sum(
-                    f[key]["excludes_zero"] for f in single)}
+            row["first_observation"][key] = _pooled([f[key] for f in single])
     return out
+
+
+def _pooled(paired: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per-replicate paired intervals (JSON) as the Student-t interval of their estimates
+    across replicates, with how many replicates' own interval excludes zero."""
+    return {**intervals.across_seeds([p["estimate"] for p in paired]).to_json(),
+            "replicates_whose_interval_excludes_zero": sum(p["excludes_zero"]
+                                                           for p in paired)}
 
 
 def summary_lines(comparison: dict[str, Any], coverage: float = 0.9) -> list[str]:
@@ -144,12 +134,12 @@ def summary_lines(comparison: dict[str, Any], coverage: float = 0.9) -> list[str
     i = int(np.argmin(np.abs(np.asarray(coverages) - coverage)))
     lines = [f"  fusion at coverage target {coverages[i]:g} (fitted on calibration):"]
     for method, row in comparison["methods"].items():
-        if summary is not None:
-            rate = intervals.Interval(**{k: v for k, v in summary["methods"][method][
-                "wrong_decision_rate"][i].items() if k != "excludes_zero"})
-            nll = summary["methods"][method]["first_observation"]["nll"]["estimate"]
+        if summary is None:
+            rate = f"{row['wrong_decision_rate'][i]:.3f}"
+            nll = comparison["first_observation"][method]["nll"]
         else:
-            rate, nll = f"{row['wrong_decision_rate'][i]:.3f}", \
-                comparison["first_observation"][method]["nll"]
+            d = summary["methods"][method]["wrong_decision_rate"][i]
+            rate = f"{d['estimate']:.3f} [{d['low']:.3f}, {d['high']:.3f}]"
+            nll = summary["methods"][method]["first_observation"]["nll"]["estimate"]
         lines.append(f"    {method:<9} wrong decisions {rate}, first-observation NLL {nll:.3f}")
     return lines

@@ -199,7 +199,7 @@ def _evaluate(config, calibration_pool, test_pool, moip, scenario, out: Path,
                       if s.compare_fusion else None)
     with timings.timed("gate_sweep"):
         settings, intentions = sweep(log_probs, mask, config, calibration, params,
-                                     draws.quality if _fusion.is_context(params) else None)
+                                     draws.quality)
     handovers = simulate_acted(config, settings, intentions, draws, mask, moip, scenario,
                                timings, progress=progress)
     anticipation = None
