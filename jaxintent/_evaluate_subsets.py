@@ -25,13 +25,13 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from jaxintent import distributed, metrics
-from jaxintent.fusion import _subset_mask_array, fuse, fuse_subsets
+from jaxintent import distributed
+from jaxintent.fusion import _contributions, _subset_mask_array
 
 NUM_BINS = 15  # as metrics.ece
-# Examples per chunk when ``chunk=None``. On XLA:CPU a chunk's [S, chunk, K] intermediates
-# (540 bytes an example at S = 15, K = 9) should stay in cache: 512–2048 run at the same
-# speed on a 2-core Xeon, 16384 and up 2× slower. A GPU needs many more rows to fill it.
+# Examples per chunk when ``chunk=None``. On XLA:CPU a chunk's [K, S, chunk] intermediates
+# (540 bytes an example at S = 15, K = 9) should stay in cache: 1024–8192 run at the same
+# speed on a 2-core Xeon, 16384 and up 1.5–2× slower. A GPU needs many more rows to fill it.
 DEFAULT_CHUNK = {"cpu": 1024}
 DEFAULT_CHUNK_ACCELERATOR = 65536
 
@@ -120,27 +120,48 @@ def _merge(a: _Sums, b: _Sums) -> _Sums:
                  a.bin_count + b.bin_count, a.bin_correct + b.bin_correct, bin_confidence)
 
 
-def _chunk_statistics(fused, labels, valid, num_bins):
-    """Statistics of one chunk.
+def _chunk_statistics(logits, labels, valid, num_bins):
+    """Statistics of one chunk from its intention-major fused logits.
+
+    Every reduction over the K intentions is written out as K elementwise steps over
+    [S, C] slices: XLA fuses those into a few loops along the contiguous C axis, where
+    a reduction over K (``max``, ``argmax``, ``top_k``, ``log_softmax``) would be its
+    own pass over [S, C, K], and on XLA:CPU a slow one. With z = logits − max,
+    e = exp(z) and T = Σ_k e_k, the fused distribution is e / T and
+
+        max probability 1/T, NLL log T − z_y, Brier Σ_k e_k² / T² − 2 e_y / T + 1,
+        entropy log T − Σ_k e_k z_k / T, score difference (1 − exp(z_(2))) / T,
+
+    z_(2) being the second largest (ties give 0, as ``metrics.score_difference``).
 
     Args:
-      fused: [S, C, K] fused log-probabilities; labels: [C] int; valid: [C] bool, False
-        for rows that belong to another chunk (they contribute nothing).
+      logits: [K, S, C] unnormalised fused log-probabilities (``_subset_logits``);
+        labels: [C] int; valid: [C] bool, False for rows that belong to another chunk
+        (they contribute nothing).
 
     Returns:
       ``(_Sums, max_probability [S, C], correct [S, C] bool)``.
     """
-    s, c, k = fused.shape
-    # One-hot by comparison, not a gather: it also gives the Brier score's target.
-    onehot = labels[:, None] == jnp.arange(k)[None, :]             # [C, K]
-    p = jnp.exp(fused)
-    conf = metrics.max_probability(fused)                             # [S, C]
-    hit = metrics.correct(fused, labels[None, :])                    # [S, C]
-    values = jnp.stack([
-        -jnp.sum(jnp.where(onehot[None], fused, 0.0), axis=-1),
-        jnp.sum((p - onehot[None].astype(p.dtype)) ** 2, axis=-1),
-        metrics.entropy(fused),
-        _score_difference(p)])                                       # [Q, S, C]
+    z, y = logits, labels[None, :]
+    best, second = z[0], jnp.full_like(z[0], -jnp.inf)
+    top = jnp.zeros(best.shape, jnp.int32)
+    for k in range(1, z.shape[0]):
+        second = jnp.maximum(second, jnp.minimum(best, z[k]))
+        top = jnp.where(z[k] > best, k, top)  # strict: ties keep the first, as argmax
+        best = jnp.maximum(best, z[k])
+    shifted = z - best[None]
+    e = jnp.exp(shifted)
+    total, e_z, e_e = e[0], e[0] * shifted[0], e[0] * e[0]
+    z_y = jnp.where(y == 0, shifted[0], 0.0)
+    for k in range(1, z.shape[0]):
+        total, e_z, e_e = total + e[k], e_z + e[k] * shifted[k], e_e + e[k] * e[k]
+        z_y = z_y + jnp.where(y == k, shifted[k], 0.0)
+    conf, log_total = 1.0 / total, jnp.log(total)
+    values = jnp.stack([log_total - z_y,
+                        e_e * conf * conf - 2.0 * jnp.exp(z_y) * conf + 1.0,
+                        log_total - e_z * conf,
+                        (1.0 - jnp.exp(second - best)) * conf])   # [Q, S, C]
+    hit = top == y
     count = jnp.sum(valid, dtype=jnp.int32)
     keep = valid[None, None, :]
     mean = jnp.sum(jnp.where(keep, values, 0.0), axis=-1) / jnp.maximum(count, 1)
@@ -177,24 +198,20 @@ def _bin_sums(conf, counted_hit, valid, num_bins):
             jnp.sum(jnp.where(in_bin, conf[..., None], 0.0), axis=1))
 
 
-def _score_difference(p):
-    """[...] top-1 minus top-2 of probabilities p [..., K], as ``metrics.score_difference``
-    (ties give 0), with a masked max instead of ``lax.top_k``, which XLA:CPU sorts (10×
-    slower here)."""
-    k = p.shape[-1]
-    top = jnp.argmax(p, axis=-1)
-    first = jnp.arange(k).reshape((1,) * (p.ndim - 1) + (k,)) == top[..., None]
-    return jnp.max(p, axis=-1) - jnp.max(jnp.where(first, -jnp.inf, p), axis=-1)
+def _coefficients(m, weights, dtype):
+    """[S, M] weight of modality m in subset s's pooled sum: membership × reliability."""
+    subsets = jnp.asarray(_subset_mask_array(m), dtype)
+    if weights is None:
+        return subsets
+    weights = jnp.asarray(weights, dtype)
+    return subsets * (weights[None, :] if weights.ndim == 1 else weights)
 
 
-def _fuse_all(log_probs, mask, weights, implementation):
-    """[S, C, K] fused log-probabilities of one chunk, exactly as ``fuse_subsets``."""
-    if weights is None or weights.ndim == 1:
-        return fuse_subsets(log_probs, mask, weights, implementation=implementation)
-    subsets = jnp.asarray(_subset_mask_array(log_probs.shape[-2]))
-    available = (jnp.ones(log_probs.shape[:-1], bool) if mask is None else mask)
-    return jax.vmap(lambda s, w: fuse(log_probs, available & s[None, :], w))(subsets,
-                                                                              weights)
+def _subset_logits(log_probs, mask, coefficients):
+    """[K, S, C] pooled sums Σ_m coefficients[s, m] · mask_m · max(log p_m, floor) of a
+    chunk [C, M, K], intentions first: ``fuse_subsets``'s logits before normalising."""
+    terms = jnp.transpose(_contributions(log_probs, mask, None), (2, 1, 0))  # [K, M, C]
+    return jnp.sum(coefficients[None, :, :, None] * terms[:, None], axis=2)
 
 
 def _check_shapes(log_probs, labels, mask, weights, chunk):
@@ -216,12 +233,10 @@ def _check_shapes(log_probs, labels, mask, weights, chunk):
         raise ValueError(f"chunk: expected a positive int or None, got {chunk!r}")
 
 
-@functools.partial(jax.jit, static_argnames=("chunk", "per_example", "num_bins",
-                                             "implementation"))
+@functools.partial(jax.jit, static_argnames=("chunk", "per_example", "num_bins"))
 def evaluate_subsets(log_probs: jax.Array, labels: jax.Array, mask: jax.Array | None = None,
                      weights: jax.Array | None = None, *, chunk: int | None = None,
-                     per_example: bool = True, num_bins: int = NUM_BINS,
-                     implementation: str | None = None) -> SubsetSummary:
+                     per_example: bool = True, num_bins: int = NUM_BINS) -> SubsetSummary:
     """Every modality subset's metrics, without materialising [S, N, K].
 
     Equal, to float32 rounding, to fusing with ``fuse_subsets(log_probs, mask, weights)``
@@ -245,8 +260,6 @@ def evaluate_subsets(log_probs: jax.Array, labels: jax.Array, mask: jax.Array | 
       per_example: also return the [S, N] max probability and correctness (for
         risk–coverage curves and ``SubsetSummary.aurc``); turn off for huge N.
       num_bins: equal-width calibration bins on the max probability (static).
-      implementation: ``fuse_subsets``'s layout of the fusion (static); ``None`` = its
-        default for the backend. Unused with [S, M] weights.
 
     Returns:
       A ``SubsetSummary`` with S = 2^M − 1 subsets in ``subset_masks`` order.
@@ -259,17 +272,17 @@ def evaluate_subsets(log_probs: jax.Array, labels: jax.Array, mask: jax.Array | 
     _check_shapes(log_probs, labels, mask, weights, chunk)
     chunk = default_chunk() if chunk is None else chunk
     total, conf, hit = _accumulate(log_probs, labels, mask, weights, min(chunk, len(labels)),
-                                   per_example, num_bins, implementation)
+                                   per_example, num_bins)
     return _summarise(total, conf, hit)
 
 
-def _accumulate(log_probs, labels, mask, weights, c, per_example, num_bins, implementation,
-                rows=None):
+def _accumulate(log_probs, labels, mask, weights, c, per_example, num_bins, rows=None):
     """The scan over chunks of ``c`` rows: ``(_Sums, [S, N] or None, [S, N] or None)``;
     ``rows`` [N] bool, if given, leaves out the rows where it is False (padding)."""
     n, m, _ = log_probs.shape
     s, q = 2**m - 1, len(_QUANTITIES)
     dtype = jnp.result_type(log_probs.dtype, jnp.float32)
+    coefficients = _coefficients(m, weights, dtype)
 
     def keep_valid(out, new, start, valid):
         old = lax.dynamic_slice_in_dim(out, start, c, axis=1)
@@ -286,8 +299,8 @@ def _accumulate(log_probs, labels, mask, weights, c, per_example, num_bins, impl
         lp = lax.dynamic_slice_in_dim(log_probs, start, c)
         mk = None if mask is None else lax.dynamic_slice_in_dim(mask, start, c)
         y = lax.dynamic_slice_in_dim(labels, start, c)
-        fused = _fuse_all(lp, mk, weights, implementation)
-        sums, conf, hit = _chunk_statistics(fused, y, valid, num_bins)
+        sums, conf, hit = _chunk_statistics(_subset_logits(lp, mk, coefficients), y, valid,
+                                            num_bins)
         if per_example:
             conf_all = keep_valid(conf_all, conf, start, valid)
             hit_all = keep_valid(hit_all, hit, start, valid)
@@ -321,8 +334,7 @@ def evaluate_subsets_sharded(log_probs: jax.Array, labels: jax.Array,
                              mask: jax.Array | None = None, weights: jax.Array | None = None,
                              *, mesh: jax.sharding.Mesh, count: int | None = None,
                              chunk: int | None = None, per_example: bool = True,
-                             num_bins: int = NUM_BINS, implementation: str | None = None
-                             ) -> SubsetSummary:
+                             num_bins: int = NUM_BINS) -> SubsetSummary:
     """:func:`evaluate_subsets` with the examples sharded over every device of ``mesh``,
     which may span processes (``jaxintent.distributed``).
 
@@ -339,7 +351,7 @@ def evaluate_subsets_sharded(log_probs: jax.Array, labels: jax.Array,
         replicated.
       mesh: a one-axis mesh (its axis is the examples').
       count: the examples that count: rows ``≥ count`` are padding (default: all N).
-      chunk, per_example, num_bins, implementation: as :func:`evaluate_subsets`.
+      chunk, per_example, num_bins: as :func:`evaluate_subsets`.
 
     Returns:
       A ``SubsetSummary``; its per-example outputs are global [S, N] arrays sharded along
@@ -357,13 +369,13 @@ def evaluate_subsets_sharded(log_probs: jax.Array, labels: jax.Array,
     chunk = default_chunk() if chunk is None else chunk
     local = n // devices
     distributed.barrier("evaluate_subsets")  # its all_gather: every process at once
-    return _sharded(mesh, axis, min(chunk, local), per_example, num_bins, implementation,
+    return _sharded(mesh, axis, min(chunk, local), per_example, num_bins,
                     mask is not None, weights is not None)(log_probs, labels, mask, weights,
                                                            jnp.int32(count))
 
 
 @functools.lru_cache(maxsize=32)
-def _sharded(mesh, axis, c, per_example, num_bins, implementation, masked, weighted):
+def _sharded(mesh, axis, c, per_example, num_bins, masked, weighted):
     """The jitted shard_map of one configuration (compiled once per input shape)."""
     from jax.sharding import PartitionSpec as P
 
@@ -371,7 +383,7 @@ def _sharded(mesh, axis, c, per_example, num_bins, implementation, masked, weigh
         n = labels.shape[0]
         rows = lax.axis_index(axis) * n + jnp.arange(n) < count
         total, conf, hit = _accumulate(log_probs, labels, mask, weights, c, per_example,
-                                       num_bins, implementation, rows)
+                                       num_bins, rows)
         every = jax.tree.map(lambda x: lax.all_gather(x, axis), total)
         merged = jax.tree.map(lambda x: x[0], every)
         for d in range(1, mesh.devices.size):
