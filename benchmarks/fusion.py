@@ -17,11 +17,21 @@ result). Its floor: the inputs read once and the per-example outputs written onc
     python benchmarks/fusion.py --quick   # this machine: N = 1e3 … 1e6 (metrics 1e4 … 1e6)
     python benchmarks/fusion.py --full    # a GPU: N = 1e3 … 1e7 (metrics 1e4 … 1e7)
     python benchmarks/fusion.py --max-n 100000 --out /tmp  # a smoke run
+    python benchmarks/fusion.py --profile # evaluate_subsets kernel by kernel (not timed)
+
+``--profile`` traces one ``evaluate_subsets`` call at N = 10^6 with ``jax.profiler`` and
+writes ``fusion-profile-*.json``: each XLA kernel's summed time over the scan's steps, its
+share, and the operation it came from, so a claim about where the time goes can be checked.
 """
 
 from __future__ import annotations
 
+import collections
 import contextlib
+import os
+import re
+import tempfile
+from pathlib import Path
 
 import _common
 import jax
@@ -228,11 +238,73 @@ def evaluate_large(n: int, bandwidth: float) -> dict:
         return {"n": n, "error": f"{type(e).__name__}: {e}"[:500]}
 
 
+# XLA:CPU emits a trace event per kernel only with this flag, read when the backend starts.
+PROFILE_FLAG = "--xla_cpu_enable_xprof_traceme=true"
+PROFILE_N = 10**6
+
+
+def _kernels(hlo: str) -> dict[str, str]:
+    """Instruction name -> the JAX operation it came from, for every instruction of ``hlo``."""
+    found = {}
+    for line in hlo.splitlines():
+        name = re.match(r"\s*(?:ROOT )?%([\w.\-]+) = ", line)
+        if name:
+            op = re.search(r'op_name="([^"]*)"', line)
+            found[name.group(1)] = op.group(1).rsplit("/", 1)[-1] if op else ""
+    return found
+
+
+def profile(n: int, out: Path) -> Path:
+    """Per-kernel time of one ``evaluate_subsets`` call at ``n`` examples, written as JSON."""
+    rng = np.random.default_rng(0)
+    lp = jax.device_put(np.log(rng.dirichlet(np.ones(K), size=(n, M))).astype(np.float32))
+    mask = jax.device_put(rng.random((n, M)) < 0.9)
+    labels = jax.device_put(rng.integers(0, K, n).astype(np.int32))
+    kernels = _kernels(ji.evaluate_subsets.lower(lp, labels, mask).compile().as_text())
+
+    def call():
+        return jax.block_until_ready(ji.evaluate_subsets(lp, labels, mask))
+
+    call(), call()
+    with tempfile.TemporaryDirectory() as folder:
+        with jax.profiler.trace(folder):
+            wall = _common.median_time(call, warmup=0, repeat=1)
+        data = jax.profiler.ProfileData.from_file(str(next(Path(folder).rglob("*.xplane.pb"))))
+    total, calls = collections.Counter(), collections.Counter()
+    for plane in data.planes:
+        for line in plane.lines:
+            for event in line.events:
+                if event.name in kernels:
+                    total[event.name] += event.duration_ns
+                    calls[event.name] += 1
+    busy = sum(total.values())
+    if not busy:
+        raise SystemExit("fusion.py --profile: the trace holds no kernel events; XLA:CPU "
+                         f"needs XLA_FLAGS={PROFILE_FLAG} before JAX starts")
+    rows = [{"kernel": k, "operation": kernels[k], "ms": ns / 1e6, "calls": calls[k],
+             "share": ns / busy} for k, ns in total.most_common()]
+    print(f"evaluate_subsets at N = {n:.0e} (chunk {default_chunk()}): {wall * 1e3:.0f} ms "
+          f"traced, {busy / 1e6:.0f} ms in {len(rows)} kernels")
+    for r in rows[:12]:
+        print(f"  {r['ms']:8.1f} ms {r['share']:6.1%} {r['calls']:6d}x  {r['kernel']} "
+              f"({r['operation']})")
+    return _common.write("fusion-profile", {
+        "n": n, "chunk": default_chunk(), "traced_wall_s": wall, "kernel_s": busy / 1e9,
+        "kernels_per_step": len(rows), "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "kernels": rows}, out)
+
+
 def main():
     p = _common.parser(__doc__)
     p.add_argument("--max-n", type=int, default=None,
                    help="leave out sizes above this N (a smoke run)")
+    p.add_argument("--profile", action="store_true",
+                   help="only trace evaluate_subsets kernel by kernel (no timing table)")
     args = p.parse_args()
+    if args.profile:
+        os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {PROFILE_FLAG}".strip()
+        profile(min(PROFILE_N, args.max_n or PROFILE_N), args.out)
+        return
     _, subsets = ji.subset_masks(ji.MODALITIES)
     rng = np.random.default_rng(0)
     bandwidth = _common.copy_bandwidth(2**30 if args.preset == "full" else 2**28)

@@ -4,6 +4,8 @@ import importlib.util
 import json
 import re
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -218,3 +220,17 @@ def test_the_scaling_estimate_follows_its_model(tmp_path):
     assert scaling.table._seconds(0.07) in sixty_four
     (tmp_path / "h.json").unlink()
     assert "No single-GPU `robot-handovers` result" in scaling.render(tmp_path)
+
+
+def test_fusion_profile_names_the_kernels_of_evaluate_subsets(tmp_path):
+    # A subprocess: the trace flag is read when JAX's backend starts.
+    script = Path(__file__).resolve().parent.parent / "benchmarks" / "fusion.py"
+    subprocess.run([sys.executable, str(script), "--profile", "--max-n", "3000", "--out",
+                    str(tmp_path)], check=True, capture_output=True, timeout=300)
+    (path,) = tmp_path.glob("fusion-profile-*.json")
+    record = json.loads(path.read_text())
+    assert record["benchmark"] == "fusion-profile" and record["n"] == 3000
+    kernels = record["kernels"]
+    assert sum(k["share"] for k in kernels) == pytest.approx(1.0)
+    assert all(k["calls"] >= 1 and k["ms"] >= 0 for k in kernels)
+    assert "exp" in {k["operation"] for k in kernels}
