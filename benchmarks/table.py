@@ -35,7 +35,7 @@ START = "<!-- performance table: start -->"
 END = "<!-- performance table: end -->"
 COMMAND = "python benchmarks/table.py --write-readme"
 # Table order; a benchmark not named here is left out (there is no builder for it).
-ORDER = ("fusion", "online", "svm", "gesture", "speech", "speech-training", "robot",
+ORDER = ("fusion", "fusion-profile", "online", "svm", "gesture", "speech", "robot",
          "robot-handovers", "distributed")
 # What a field held in the wrong shape raises while a row is built.
 MALFORMED = (TypeError, ValueError, IndexError, ZeroDivisionError, AttributeError)
@@ -318,10 +318,17 @@ def _by_model_and_batch(rows: list) -> list:
     return sorted(rows, key=lambda r: (str(r["model"]), str(r["batch"]).zfill(12)))
 
 
-def _speech_training(record: dict) -> list[Row]:
-    def run(r):
-        return Row("speech-training", f"whole training run `{r['spec']}`", _seconds(r["fit_s"]))
-    return [run(r) for r in record["records"]]
+def _fusion_profile(record: dict) -> list[Row]:
+    # Kernels grouped by the JAX operation XLA named them after, largest share first.
+    shares: dict[str, float] = {}
+    for k in record["kernels"]:
+        shares[k["operation"] or k["kernel"]] = shares.get(k["operation"] or k["kernel"],
+                                                           0.0) + float(k["share"])
+    top = sorted(shares.items(), key=lambda kv: -kv[1])[:3]
+    return [Row("fusion-profile", f"where `evaluate_subsets` spends its time, "
+                f"N={_count(record['n'])} (chunk {record['chunk']:,})",
+                f"{_seconds(record['kernel_s'])} in {len(record['kernels'])} kernels; "
+                + ", ".join(f"{op} {share:.0%}" for op, share in top))]
 
 
 def _robot_best(record: dict) -> tuple[dict, dict]:
@@ -375,7 +382,7 @@ def _distributed(record: dict) -> list[Row]:
 
 HEADLINES: dict[str, Callable[[dict], list[Row]]] = {
     "fusion": _fusion, "online": _online, "svm": _svm, "gesture": _gesture, "speech": _speech,
-    "speech-training": _speech_training, "robot": _robot, "robot-handovers": _robot_handovers,
+    "fusion-profile": _fusion_profile, "robot": _robot, "robot-handovers": _robot_handovers,
     "distributed": _distributed}
 
 
