@@ -12,11 +12,8 @@ use, so that ``import jaxintent.fusion`` does not import every modality.
 __version__ = "0.1.0"
 
 from jaxintent import metrics, online, reliability
-from jaxintent._evaluate_subsets import (
-    SubsetSummary,
-    evaluate_subsets,
-    evaluate_subsets_sharded,
-)
+from jaxintent._evaluate_sharded import evaluate_subsets_sharded
+from jaxintent._evaluate_subsets import SubsetSummary, evaluate_subsets
 from jaxintent.fusion import (
     LOG_PROBABILITY_FLOOR,
     PROBABILITY_FLOOR,

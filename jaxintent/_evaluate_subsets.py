@@ -25,15 +25,17 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from jaxintent import distributed
 from jaxintent.fusion import _contributions, _subset_mask_array
 
 NUM_BINS = 15  # as metrics.ece
 # Examples per chunk when ``chunk=None``. On XLA:CPU a chunk's [K, S, chunk] intermediates
-# (540 bytes an example at S = 15, K = 9) should stay in cache: 1024–8192 run at the same
-# speed on a 2-core Xeon, 16384 and up 1.5–2× slower. A GPU needs many more rows to fill it.
-DEFAULT_CHUNK = {"cpu": 1024}
+# (540 bytes an example at S = 15, K = 9) should stay in cache, and the chunk is measured as
+# CPU_LANES equal parts side by side (vmapped), an axis XLA:CPU splits across its threads:
+# 8 parts of 512 rows ran 1.4× one part of 1024 and 1.5× one of 8192 on a 2-core Xeon.
+# A GPU needs many more rows to fill it, in one part.
+DEFAULT_CHUNK = {"cpu": 4096}
 DEFAULT_CHUNK_ACCELERATOR = 65536
+CPU_LANES = 8
 
 
 def default_chunk() -> int:
@@ -255,7 +257,7 @@ def evaluate_subsets(log_probs: jax.Array, labels: jax.Array, mask: jax.Array | 
         available members (none available: uniform), as in ``fuse_subsets``.
       weights: [M] reliability weights shared by all subsets (as ``fuse_subsets``), or
         [S, M] one row per subset (as ``fuse`` with that row); ``None`` = all ones.
-      chunk: examples per scan step (static); ``None`` = 1024 on CPU, 65536 elsewhere.
+      chunk: examples per scan step (static); ``None`` = 4096 on CPU, 65536 elsewhere.
         ``chunk ≥ N`` is one step over all N.
       per_example: also return the [S, N] max probability and correctness (for
         risk–coverage curves and ``SubsetSummary.aurc``); turn off for huge N.
@@ -299,8 +301,8 @@ def _accumulate(log_probs, labels, mask, weights, c, per_example, num_bins, rows
         lp = lax.dynamic_slice_in_dim(log_probs, start, c)
         mk = None if mask is None else lax.dynamic_slice_in_dim(mask, start, c)
         y = lax.dynamic_slice_in_dim(labels, start, c)
-        sums, conf, hit = _chunk_statistics(_subset_logits(lp, mk, coefficients), y, valid,
-                                            num_bins)
+        sums, conf, hit = _lane_statistics(lp, mk, y, valid, coefficients, num_bins,
+                                           _lanes(c))
         if per_example:
             conf_all = keep_valid(conf_all, conf, start, valid)
             hit_all = keep_valid(hit_all, hit, start, valid)
@@ -312,6 +314,36 @@ def _accumulate(log_probs, labels, mask, weights, c, per_example, num_bins, rows
     per = ((jnp.zeros((s, n), dtype), jnp.zeros((s, n), bool)) if per_example
            else (None, None))
     return lax.scan(step, (zero, *per), jnp.arange(-(-n // c)))[0]
+
+
+def _lanes(c: int) -> int:
+    """The equal parts a chunk of ``c`` rows is measured in, side by side."""
+    if jax.default_backend() != "cpu" or c % CPU_LANES or c < 64 * CPU_LANES:
+        return 1
+    return CPU_LANES
+
+
+def _lane_statistics(log_probs, mask, labels, valid, coefficients, num_bins, lanes):
+    """``_chunk_statistics`` of a chunk split into ``lanes`` equal parts, vmapped, their
+    statistics merged: ``(_Sums, max_probability [S, C], correct [S, C])``."""
+    c = labels.shape[0] // lanes
+
+    def split(x):
+        return None if x is None else x.reshape(lanes, c, *x.shape[1:])
+
+    def part(lp, mk, y, v):
+        return _chunk_statistics(_subset_logits(lp, mk, coefficients), y, v, num_bins)
+
+    sums, conf, hit = jax.vmap(part)(split(log_probs), split(mask), split(labels),
+                                     split(valid))
+    total = jax.tree.map(lambda x: x[0], sums)
+    for p in range(1, lanes):
+        total = _merge(total, jax.tree.map(lambda x: x[p], sums))  # noqa: B023
+
+    def join(x):  # [lanes, S, c] -> [S, lanes · c], rows in order
+        return jnp.transpose(x, (1, 0, 2)).reshape(x.shape[1], lanes * c)
+
+    return total, join(conf), join(hit)
 
 
 def _summarise(total: _Sums, conf, hit) -> SubsetSummary:
@@ -328,73 +360,3 @@ def _summarise(total: _Sums, conf, hit) -> SubsetSummary:
         score_difference_mean=sd_mean, score_difference_var=total.m2[3] / count, ece=ece,
         bin_count=total.bin_count, bin_confidence_sum=total.bin_confidence * bin_count,
         bin_correct_sum=total.bin_correct, max_probability=conf, correct=hit)
-
-
-def evaluate_subsets_sharded(log_probs: jax.Array, labels: jax.Array,
-                             mask: jax.Array | None = None, weights: jax.Array | None = None,
-                             *, mesh: jax.sharding.Mesh, count: int | None = None,
-                             chunk: int | None = None, per_example: bool = True,
-                             num_bins: int = NUM_BINS) -> SubsetSummary:
-    """:func:`evaluate_subsets` with the examples sharded over every device of ``mesh``,
-    which may span processes (``jaxintent.distributed``).
-
-    Each device accumulates its own rows chunk by chunk, exactly as
-    :func:`evaluate_subsets`; the devices' statistics (a few kB) are then gathered across
-    the mesh and merged in device order, so the only traffic between devices, and
-    between processes, is those statistics. The result equals :func:`evaluate_subsets`
-    on the same rows to float32 rounding (the merge order differs).
-
-    Args:
-      log_probs, labels, mask, weights: as :func:`evaluate_subsets`, with N a multiple of
-        the mesh's size: host arrays, or global arrays sharded along N over the mesh's
-        (first) axis, e.g. from ``jaxintent.distributed.shard_rows``; ``weights`` is
-        replicated.
-      mesh: a one-axis mesh (its axis is the examples').
-      count: the examples that count: rows ``≥ count`` are padding (default: all N).
-      chunk, per_example, num_bins: as :func:`evaluate_subsets`.
-
-    Returns:
-      A ``SubsetSummary``; its per-example outputs are global [S, N] arrays sharded along
-      N (rows ≥ ``count`` are padding; ``jaxintent.distributed.gather`` brings them to
-      the host).
-    """
-    (axis,) = mesh.axis_names
-    devices = mesh.devices.size
-    n = log_probs.shape[0]
-    count = n if count is None else int(count)
-    if n % devices or not 0 < count <= n:
-        raise ValueError(f"log_probs: N = {n} rows must be a multiple of the mesh's "
-                         f"{devices} devices and hold count = {count} ≥ 1 examples")
-    _check_shapes(log_probs, labels, mask, weights, chunk)
-    chunk = default_chunk() if chunk is None else chunk
-    local = n // devices
-    distributed.barrier("evaluate_subsets")  # its all_gather: every process at once
-    return _sharded(mesh, axis, min(chunk, local), per_example, num_bins,
-                    mask is not None, weights is not None)(log_probs, labels, mask, weights,
-                                                           jnp.int32(count))
-
-
-@functools.lru_cache(maxsize=32)
-def _sharded(mesh, axis, c, per_example, num_bins, masked, weighted):
-    """The jitted shard_map of one configuration (compiled once per input shape)."""
-    from jax.sharding import PartitionSpec as P
-
-    def local(log_probs, labels, mask, weights, count):
-        n = labels.shape[0]
-        rows = lax.axis_index(axis) * n + jnp.arange(n) < count
-        total, conf, hit = _accumulate(log_probs, labels, mask, weights, c, per_example,
-                                       num_bins, rows)
-        every = jax.tree.map(lambda x: lax.all_gather(x, axis), total)
-        merged = jax.tree.map(lambda x: x[0], every)
-        for d in range(1, mesh.devices.size):
-            merged = _merge(merged, jax.tree.map(lambda x: x[d], every))  # noqa: B023
-        return _summarise(merged, conf, hit)
-
-    rows, replicated = P(axis), P()
-    per = P(None, axis) if per_example else None
-    out = SubsetSummary(*([replicated] * 12), max_probability=per, correct=per)
-    function = jax.shard_map(
-        local, mesh=mesh, out_specs=out, check_vma=False,
-        in_specs=(rows, rows, rows if masked else None, replicated if weighted else None,
-                  replicated))
-    return jax.jit(function)

@@ -97,6 +97,16 @@ def test_per_subset_weights_match_fuse_with_each_row():
     assert_matches(result, reference(fused, labels), 40)
 
 
+def test_a_chunk_measured_in_lanes_matches_the_reference():
+    # 1500 rows in chunks of 512: 8 lanes of 64 rows a step, the last chunk overlapping.
+    assert _evaluate_subsets._lanes(512) == _evaluate_subsets.CPU_LANES > 1
+    assert _evaluate_subsets._lanes(500) == 1  # not divisible: one part
+    lp, labels, mask = problem(1500, seed=9)
+    weights = jnp.asarray([0.5, 1.0, 2.0, 0.3])
+    result = ji.evaluate_subsets(lp, labels, mask, weights, chunk=512)
+    assert_matches(result, reference(ji.fuse_subsets(lp, mask, weights), labels), 1500)
+
+
 def test_one_hot_bins_as_on_gpu_match_the_segment_sum(monkeypatch):
     lp, labels, mask = problem(40, seed=8)
     by_segment_sum = ji.evaluate_subsets(lp, labels, mask, chunk=16)
