@@ -153,6 +153,13 @@ def measure_fused(fused: jax.Array, labels: jax.Array) -> dict:
     return jax.vmap(one)(fused)
 
 
+def labelled_inputs(n: int, rng: np.random.Generator):
+    """[n, M, K] float32 log-probabilities, an [n, M] mask (90 % available), [n] labels."""
+    lp = np.log(rng.dirichlet(np.ones(K), size=(n, M))).astype(np.float32)
+    mask = rng.random((n, M)) < 0.9
+    return lp, mask, rng.integers(0, K, n).astype(np.int32)
+
+
 def evaluate_rows(sizes: list[int], subsets: np.ndarray, bandwidth: float,
                   rng: np.random.Generator) -> list[dict]:
     """Times evaluate_subsets, its numpy peer and the materialising path at each N."""
@@ -160,9 +167,7 @@ def evaluate_rows(sizes: list[int], subsets: np.ndarray, bandwidth: float,
     print(f"{'N':>10} {'metrics':>16} {'jax ex/s':>12} {'numpy ex/s':>12} {'ratio':>7} "
           f"{'GB/s':>8} {'of copy':>8} {'materialise':>12} {'ratio':>7}")
     for n in sizes:
-        lp = np.log(rng.dirichlet(np.ones(K), size=(n, M))).astype(np.float32)
-        mask = rng.random((n, M)) < 0.9
-        labels = rng.integers(0, K, n).astype(np.int32)
+        lp, mask, labels = labelled_inputs(n, rng)
         lp_d, mask_d, labels_d = jax.device_put(lp), jax.device_put(mask), jax.device_put(labels)
 
         def ours(per_example=True):
@@ -256,14 +261,13 @@ def _kernels(hlo: str) -> dict[str, str]:
 
 def profile(n: int, out: Path) -> Path:
     """Per-kernel time of one ``evaluate_subsets`` call at ``n`` examples, written as JSON."""
-    rng = np.random.default_rng(0)
-    lp = jax.device_put(np.log(rng.dirichlet(np.ones(K), size=(n, M))).astype(np.float32))
-    mask = jax.device_put(rng.random((n, M)) < 0.9)
-    labels = jax.device_put(rng.integers(0, K, n).astype(np.int32))
-    kernels = _kernels(ji.evaluate_subsets.lower(lp, labels, mask).compile().as_text())
+    lp, mask, labels = jax.device_put(labelled_inputs(n, np.random.default_rng(0)))
+    # One compilation: its HLO names the kernels, and it is what the trace runs.
+    compiled = ji.evaluate_subsets.lower(lp, labels, mask).compile()
+    kernels = _kernels(compiled.as_text())
 
     def call():
-        return jax.block_until_ready(ji.evaluate_subsets(lp, labels, mask))
+        return jax.block_until_ready(compiled(lp, labels, mask))
 
     call(), call()
     with tempfile.TemporaryDirectory() as folder:
@@ -290,8 +294,7 @@ def profile(n: int, out: Path) -> Path:
               f"({r['operation']})")
     return _common.write("fusion-profile", {
         "n": n, "chunk": default_chunk(), "traced_wall_s": wall, "kernel_s": busy / 1e9,
-        "kernels_per_step": len(rows), "xla_flags": os.environ.get("XLA_FLAGS", ""),
-        "kernels": rows}, out)
+        "xla_flags": os.environ.get("XLA_FLAGS", ""), "kernels": rows}, out)
 
 
 def main():

@@ -20,6 +20,7 @@ nothing here imports JAX.
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import math
 import re
@@ -320,11 +321,10 @@ def _by_model_and_batch(rows: list) -> list:
 
 def _fusion_profile(record: dict) -> list[Row]:
     # Kernels grouped by the JAX operation XLA named them after, largest share first.
-    shares: dict[str, float] = {}
+    shares: collections.Counter[str] = collections.Counter()
     for k in record["kernels"]:
-        shares[k["operation"] or k["kernel"]] = shares.get(k["operation"] or k["kernel"],
-                                                           0.0) + float(k["share"])
-    top = sorted(shares.items(), key=lambda kv: -kv[1])[:3]
+        shares[k["operation"] or k["kernel"]] += float(k["share"])
+    top = shares.most_common(3)
     return [Row("fusion-profile", f"where `evaluate_subsets` spends its time, "
                 f"N={_count(record['n'])} (chunk {record['chunk']:,})",
                 f"{_seconds(record['kernel_s'])} in {len(record['kernels'])} kernels; "

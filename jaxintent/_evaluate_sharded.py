@@ -18,7 +18,7 @@ from jaxintent._evaluate_subsets import (
     SubsetSummary,
     _accumulate,
     _check_shapes,
-    _merge,
+    _merge_stacked,
     _summarise,
     default_chunk,
 )
@@ -79,10 +79,7 @@ def _sharded(mesh, axis, c, per_example, num_bins, masked, weighted):
         total, conf, hit = _accumulate(log_probs, labels, mask, weights, c, per_example,
                                        num_bins, rows)
         every = jax.tree.map(lambda x: lax.all_gather(x, axis), total)
-        merged = jax.tree.map(lambda x: x[0], every)
-        for d in range(1, mesh.devices.size):
-            merged = _merge(merged, jax.tree.map(lambda x: x[d], every))  # noqa: B023
-        return _summarise(merged, conf, hit)
+        return _summarise(_merge_stacked(every), conf, hit)
 
     rows, replicated = P(axis), P()
     per = P(None, axis) if per_example else None

@@ -122,6 +122,14 @@ def _merge(a: _Sums, b: _Sums) -> _Sums:
                  a.bin_count + b.bin_count, a.bin_correct + b.bin_correct, bin_confidence)
 
 
+def _merge_stacked(stacked: _Sums) -> _Sums:
+    """The statistics of a [P, ...]-stacked ``_Sums`` merged in order along P."""
+    total = jax.tree.map(lambda x: x[0], stacked)
+    for p in range(1, jax.tree.leaves(stacked)[0].shape[0]):
+        total = _merge(total, jax.tree.map(lambda x: x[p], stacked))  # noqa: B023
+    return total
+
+
 def _chunk_statistics(logits, labels, valid, num_bins):
     """Statistics of one chunk from its intention-major fused logits.
 
@@ -336,9 +344,7 @@ def _lane_statistics(log_probs, mask, labels, valid, coefficients, num_bins, lan
 
     sums, conf, hit = jax.vmap(part)(split(log_probs), split(mask), split(labels),
                                      split(valid))
-    total = jax.tree.map(lambda x: x[0], sums)
-    for p in range(1, lanes):
-        total = _merge(total, jax.tree.map(lambda x: x[p], sums))  # noqa: B023
+    total = _merge_stacked(sums)
 
     def join(x):  # [lanes, S, c] -> [S, lanes · c], rows in order
         return jnp.transpose(x, (1, 0, 2)).reshape(x.shape[1], lanes * c)
