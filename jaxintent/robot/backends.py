@@ -234,10 +234,17 @@ class MjxBackend:
                                     end_effector_in_hand=self.scene.end_effector_in_hand,
                                     num_steps=num_steps, record_every=record_every)
             batched = jax.vmap(run, in_axes=(None, None, None, 0))
+            model, data = _nonempty(args[0]), _nonempty(args[1])
+
+            def body(model_leaves, data_leaves, controller, plans):
+                return batched(model.rebuild(model_leaves), data.rebuild(data_leaves),
+                               controller, plans)
+
             function = jax.jit(jax.shard_map(
-                batched, mesh=self.mesh, in_specs=(P(), P(), P(), P("batch")),
+                body, mesh=self.mesh, in_specs=(P(), P(), P(), P("batch")),
                 out_specs=P("batch"), check_vma=False))
-            self._compiled[key] = function.lower(*args).compile()
+            self._compiled[key] = function.lower(model.leaves, data.leaves,
+                                                 *args[2:]).compile()
         return self._compiled[key]
 
     def simulate(self, controller: Controller, plans: HandoverPlan, num_steps: int, *,
@@ -254,9 +261,10 @@ class MjxBackend:
         replicated = distributed.put(controller, NamedSharding(self.mesh, P()))
         args = (self._model, self._data, replicated, padded)
         compiled = self._function(args, num_steps, record_every)
+        leaves = (_nonempty(self._model).leaves, _nonempty(self._data).leaves)
         timings = Timings()
         with timings.timed("simulate"):
-            monitor, recorded = jax.block_until_ready(compiled(*args))
+            monitor, recorded = jax.block_until_ready(compiled(*leaves, *args[2:]))
         wall = timings.seconds["simulate"]
         monitor, recorded = distributed.gather((monitor, recorded))
         monitor = jax.tree.map(lambda x: x[:batch], monitor)
@@ -265,6 +273,32 @@ class MjxBackend:
         qpos, ee = ((r[:batch] for r in recorded) if record_every else (None, None))
         return Simulation(monitor=monitor, qpos=qpos, end_effector=ee, num_steps=num_steps,
                           wall_time=wall, physics_time=wall)
+
+
+class _Nonempty(NamedTuple):
+    """A pytree's leaves that hold data, and how to put the zero-sized ones back."""
+
+    leaves: list
+    treedef: object
+    empty: tuple  # (index, shape, dtype) of each zero-sized leaf
+
+    def rebuild(self, leaves):
+        """The pytree again, its zero-sized leaves made afresh (they carry no data)."""
+        full, kept = [], iter(leaves)
+        empty = {i: (shape, dtype) for i, shape, dtype in self.empty}
+        for i in range(len(self.leaves) + len(self.empty)):
+            full.append(jnp.zeros(*empty[i]) if i in empty else next(kept))
+        return jax.tree.unflatten(self.treedef, full)
+
+
+def _nonempty(tree) -> _Nonempty:
+    """Splits off a pytree's zero-sized leaves. They must not cross the shard_map boundary:
+    jaxlib 0.11.2's Shardy partitioner crashes (SIGSEGV while compiling) on a manual
+    computation with a zero-sized parameter, and an MJX model of an arm with no contacts
+    has several (e.g. its contact arrays)."""
+    leaves, treedef = jax.tree.flatten(tree)
+    empty = tuple((i, x.shape, x.dtype) for i, x in enumerate(leaves) if x.size == 0)
+    return _Nonempty([x for x in leaves if x.size != 0], treedef, empty)
 
 
 def _mjx_episode(model, data, controller: Controller, plan: HandoverPlan, *, hand_mocap,

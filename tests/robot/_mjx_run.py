@@ -1,7 +1,7 @@
 """Runs MJX on plans pickled by test_backends.py, sharded over every device and on one.
 
 Started in a subprocess with ``XLA_FLAGS=--xla_force_host_platform_device_count=4`` (the
-flag must be set before JAX starts): ``python -m tests.robot._mjx_run IN.pkl OUT.npz``.
+flags must be set before JAX starts): ``python -m tests.robot._mjx_run IN.pkl OUT.npz``.
 """
 
 import pickle
@@ -11,7 +11,7 @@ import jax
 import numpy as np
 
 from jaxintent.config import load_config
-from jaxintent.robot.backends import MjxBackend
+from jaxintent.robot.backends import MjxBackend, use_fast_cpu_xla
 from jaxintent.robot.scene import build_scene
 from jaxintent.scenario import Scenario
 
@@ -33,4 +33,5 @@ def main(source: str, target: str) -> None:
 
 
 if __name__ == "__main__":
+    use_fast_cpu_xla()  # before JAX starts (MJX on XLA:CPU)
     main(*sys.argv[1:])

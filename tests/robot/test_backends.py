@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from jaxintent.robot import backends, episode
-from jaxintent.robot.backends import FAST_CPU_XLA_FLAG, MujocoBackend
+from jaxintent.robot.backends import MujocoBackend
 from tests.helpers import assert_close
 
 AGREEMENT_RAD = 1e-4
@@ -89,8 +89,9 @@ def test_mjx_agrees_with_mujoco_c_and_sharding_changes_nothing(world, handovers,
     with open(source, "wb") as f:
         pickle.dump((controller, plans, world.num_steps, 10), f)
     root = Path(__file__).resolve().parents[2]
+    # _mjx_run adds the fast-CPU flag where this jaxlib knows it (use_fast_cpu_xla).
     env = dict(os.environ, JAX_PLATFORMS="cpu",
-               XLA_FLAGS=f"--xla_force_host_platform_device_count=4 {FAST_CPU_XLA_FLAG}")
+               XLA_FLAGS="--xla_force_host_platform_device_count=4")
     subprocess.run([sys.executable, "-m", "tests.robot._mjx_run", str(source), str(target)],
                    cwd=root, env=env, check=True, timeout=600)
     out = np.load(target)
