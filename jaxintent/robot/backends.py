@@ -216,9 +216,9 @@ class MjxBackend:
         # MJX's default device is jax.devices()[0], another process's in a multi-process run.
         local = jax.local_devices()[0]
         model = mjx.put_model(scene.model, device=local, impl="jax")
-        self._model = distributed.put(model, replicated)
-        self._data = distributed.put(mjx.make_data(model, device=local, impl="jax"),
-                                     replicated)
+        self._model = _nonempty(distributed.put(model, replicated))
+        self._data = _nonempty(distributed.put(mjx.make_data(model, device=local,
+                                                             impl="jax"), replicated))
         self._compiled = {}
 
     def close(self):
@@ -234,17 +234,15 @@ class MjxBackend:
                                     end_effector_in_hand=self.scene.end_effector_in_hand,
                                     num_steps=num_steps, record_every=record_every)
             batched = jax.vmap(run, in_axes=(None, None, None, 0))
-            model, data = _nonempty(args[0]), _nonempty(args[1])
 
             def body(model_leaves, data_leaves, controller, plans):
-                return batched(model.rebuild(model_leaves), data.rebuild(data_leaves),
-                               controller, plans)
+                return batched(self._model.rebuild(model_leaves),
+                               self._data.rebuild(data_leaves), controller, plans)
 
             function = jax.jit(jax.shard_map(
                 body, mesh=self.mesh, in_specs=(P(), P(), P(), P("batch")),
                 out_specs=P("batch"), check_vma=False))
-            self._compiled[key] = function.lower(model.leaves, data.leaves,
-                                                 *args[2:]).compile()
+            self._compiled[key] = function.lower(*args).compile()
         return self._compiled[key]
 
     def simulate(self, controller: Controller, plans: HandoverPlan, num_steps: int, *,
@@ -259,12 +257,11 @@ class MjxBackend:
         sharded = NamedSharding(self.mesh, P("batch"))
         padded = distributed.put(jax.tree.map(lambda x: np.asarray(x)[index], plans), sharded)
         replicated = distributed.put(controller, NamedSharding(self.mesh, P()))
-        args = (self._model, self._data, replicated, padded)
+        args = (self._model.leaves, self._data.leaves, replicated, padded)
         compiled = self._function(args, num_steps, record_every)
-        leaves = (_nonempty(self._model).leaves, _nonempty(self._data).leaves)
         timings = Timings()
         with timings.timed("simulate"):
-            monitor, recorded = jax.block_until_ready(compiled(*leaves, *args[2:]))
+            monitor, recorded = jax.block_until_ready(compiled(*args))
         wall = timings.seconds["simulate"]
         monitor, recorded = distributed.gather((monitor, recorded))
         monitor = jax.tree.map(lambda x: x[:batch], monitor)
