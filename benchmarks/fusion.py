@@ -323,6 +323,11 @@ def main():
                                else 1, "complete": complete, **parts})
 
     print(f"device copy bandwidth: {bandwidth / 1e9:.1f} GB/s")
+    # First: seconds on an accelerator, where the rows' numpy peers take minutes, so that
+    # a run stopped at its time limit still holds the copy-bandwidth figure.
+    large = (evaluate_large(LARGE_N, bandwidth)
+             if args.preset == "full" and jax.default_backend() != "cpu" else None)
+    save(False, evaluate_large=large)
     print(f"{'N':>10} {'implementation':>16} {'jax ex/s':>12} {'numpy ex/s':>12} {'ratio':>7} "
           f"{'GB/s':>8} {'of copy':>8}")
     for n in [n for n in SIZES[args.preset] if args.max_n is None or n <= args.max_n]:
@@ -351,12 +356,9 @@ def main():
                          "fraction_of_copy_bandwidth": achieved / bandwidth})
             print(f"{n:>10} {name:>16} {n / t_jax:>12.3g} {n / t_np:>12.3g} "
                   f"{t_np / t_jax:>7.1f} {achieved / 1e9:>8.1f} {achieved / bandwidth:>8.0%}")
-        save(False)
+        save(False, evaluate_large=large)
     sizes = [n for n in EVALUATE_SIZES[args.preset] if args.max_n is None or n <= args.max_n]
     evaluated = evaluate_rows(sizes, subsets, bandwidth, rng)
-    save(False, evaluate_rows=evaluated)
-    large = (evaluate_large(LARGE_N, bandwidth)
-             if args.preset == "full" and jax.default_backend() != "cpu" else None)
     save(True, evaluate_rows=evaluated, evaluate_large=large)
 
 

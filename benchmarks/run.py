@@ -24,6 +24,41 @@ import _common
 
 HERE = Path(__file__).resolve().parent
 SCRIPTS = ("fusion", "online", "svm", "gesture", "speech", "robot", "distributed")
+# Scripts that plan their work by ``--budget SECONDS`` (robot: the whole run; speech: no
+# torch.compile predicted to end past it): given a --timeout, they get it less a margin
+# for starting Python and JAX and writing the JSON, so that they end on their own, with
+# what fits, rather than being stopped midway.
+BUDGETED = ("robot", "speech")
+
+
+def budget_for(limit: float) -> float:
+    """The ``--budget`` a budgeted script gets under a ``limit`` second timeout: 10 % or
+    10 s less, whichever is more, but at least half."""
+    return limit - min(max(10.0, 0.1 * limit), 0.5 * limit)
+
+
+def command(name: str, preset: str, out: Path, limit: float | None) -> list[str]:
+    """The command line that runs benchmark ``name`` under an optional timeout."""
+    cmd = [sys.executable, str(HERE / f"{name}.py"), f"--{preset}", "--out", str(out)]
+    if limit is not None and name in BUDGETED:
+        cmd += ["--budget", f"{budget_for(limit):.0f}"]
+    return cmd
+
+
+def parse_timeouts(p, items: list[str]) -> dict[str, float]:
+    """``--timeout`` items ``NAME=SECONDS`` as a dict; a bad item is a usage error."""
+    limits = {}
+    for item in items:
+        name, _, value = item.partition("=")
+        try:
+            seconds = float(value)
+        except ValueError:
+            seconds = None
+        if name not in SCRIPTS or seconds is None or not seconds > 0:
+            p.error(f"--timeout {item!r}: expected NAME=SECONDS with NAME one of "
+                    f"{', '.join(SCRIPTS)} and SECONDS a positive number")
+        limits[name] = seconds
+    return limits
 
 
 def main():
@@ -31,15 +66,15 @@ def main():
     p.add_argument("--only", nargs="+", choices=SCRIPTS, default=list(SCRIPTS),
                    help="run only these benchmarks, in this order")
     p.add_argument("--timeout", nargs="+", default=[], metavar="NAME=SECONDS",
-                   help="stop a benchmark after this many seconds, e.g. robot=300")
+                   help="stop a benchmark after this many seconds, e.g. robot=300 (robot "
+                        "and speech also plan their work by it: see BUDGETED)")
     args = p.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    limits = {k: float(v) for k, v in (t.split("=") for t in args.timeout)}
+    limits = parse_timeouts(p, args.timeout)
     runs = []
     for name in args.only:
         before = set(args.out.glob(f"{name}-*.json"))
-        cmd = [sys.executable, str(HERE / f"{name}.py"), f"--{args.preset}", "--out",
-               str(args.out)]
+        cmd = command(name, args.preset, args.out, limits.get(name))
         print(f"=== {name}: {' '.join(cmd)}", flush=True)
         t0 = time.perf_counter()
         try:

@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import importlib.util
+import sys
+from pathlib import Path
+
 import numpy as np
+
+BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
 
 # (rtol, atol) by dtype of the value under test.
 TOLERANCES = {
@@ -44,3 +50,18 @@ def smoke_gesture(reaches_per_intention: int, demos_per_intention: int | None = 
     test = reaching.generate_reaches(scenario, config.world.gesture, labels,
                                      np.random.default_rng(1))
     return scenario, config, demos, test, gesture.fit(demos, scenario, config.gesture)
+
+
+def load_benchmark(name: str):
+    """The script ``benchmarks/<name>.py`` as a module. ``benchmarks/`` is a folder of
+    scripts, not a package: the file is imported by its path, with the folder on
+    ``sys.path`` meanwhile (the scripts import ``_common`` and each other by name)."""
+    sys.path.insert(0, str(BENCHMARKS))
+    try:
+        spec = importlib.util.spec_from_file_location(f"benchmark_{name}",
+                                                      BENCHMARKS / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    finally:
+        sys.path.remove(str(BENCHMARKS))
+    return module

@@ -1,6 +1,5 @@
 """benchmarks/table.py: the README's performance table from the committed benchmark JSON."""
 
-import importlib.util
 import json
 import re
 import shutil
@@ -10,20 +9,13 @@ from pathlib import Path
 
 import pytest
 
+from tests.helpers import load_benchmark
+
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
 
 
-def _load_table():
-    # benchmarks/ is a folder of scripts, not a package: import the file by its path.
-    spec = importlib.util.spec_from_file_location("benchmark_table",
-                                                  ROOT / "benchmarks" / "table.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-table = _load_table()
+table = load_benchmark("table")
 
 
 def _benchmarks(results):
@@ -173,27 +165,13 @@ def test_fusion_rows_and_scaling(tmp_path):
     assert scaling[2] == "N=1e4: 3M ex/s (3×), 1e5: 6M ex/s (6×), 1e6: 9M ex/s (9×)"
 
 
-def _load_scaling():
-    import sys
-
-    sys.path.insert(0, str(ROOT / "benchmarks"))  # scaling.py imports table.py by name
-    try:
-        spec = importlib.util.spec_from_file_location("benchmark_scaling",
-                                                      ROOT / "benchmarks" / "scaling.py")
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-    finally:
-        sys.path.remove(str(ROOT / "benchmarks"))
-    return module
-
-
 def test_the_readme_scaling_estimate_matches_the_committed_json():
-    assert _load_scaling().main(["--check"]) == 0, \
+    assert load_benchmark("scaling").main(["--check"]) == 0, \
         "run: python benchmarks/scaling.py --write-readme"
 
 
 def test_the_scaling_estimate_follows_its_model(tmp_path):
-    scaling = _load_scaling()
+    scaling = load_benchmark("scaling")
     machine = {"jax_backend": "gpu", "jax_devices": ["NVIDIA H100 80GB HBM3"],
                "cpu_count": 16, "cpu_model": "x"}
     handovers = {"benchmark": "robot-handovers", "created": "1", "machine": machine,

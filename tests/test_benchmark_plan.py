@@ -1,0 +1,98 @@
+"""The benchmark runner's time budgets: run.py's command lines and robot.py's predictions
+(benchmarks/_robot_plan.py), which decide what a short GPU call still measures."""
+
+import argparse
+import sys
+import time
+
+import pytest
+
+from tests.helpers import load_benchmark
+
+plan = load_benchmark("_robot_plan")
+run = load_benchmark("run")
+
+
+def test_budgeted_scripts_get_their_timeout_less_a_margin(tmp_path):
+    robot = run.command("robot", "full", tmp_path, 200.0)
+    assert robot[:2] == [sys.executable, str(run.HERE / "robot.py")]
+    assert robot[2:] == ["--full", "--out", str(tmp_path), "--budget", "180"]
+    assert run.command("speech", "full", tmp_path, 600.0)[-2:] == ["--budget", "540"]
+    # A script that does not plan its work is only stopped; none without a timeout.
+    assert "--budget" not in run.command("fusion", "full", tmp_path, 200.0)
+    assert "--budget" not in run.command("robot", "full", tmp_path, None)
+
+
+@pytest.mark.parametrize("limit", [1.0, 15.0, 60.0, 100.0, 1000.0])
+def test_the_budget_is_positive_and_leaves_a_margin(limit):
+    budget = run.budget_for(limit)
+    assert limit / 2 <= budget < limit
+    assert budget <= limit - min(10.0, limit / 2)
+
+
+def test_bad_timeouts_are_usage_errors(capsys):
+    p = argparse.ArgumentParser(prog="run.py")
+    assert run.parse_timeouts(p, ["robot=300", "speech=90.5"]) == {"robot": 300.0,
+                                                                  "speech": 90.5}
+    for item in ("robot", "robot=soon", "robot=0", "rocket=30"):
+        with pytest.raises(SystemExit):
+            run.parse_timeouts(p, [item])
+        assert repr(item) in capsys.readouterr().err
+
+
+LAST = plan.Measured(batch=4096, compile_s=30.0, simulations_s=8.0)  # 4 s a simulation
+
+
+def test_handovers_are_predicted_from_the_last_batch():
+    # Two compilations guessed at the batch's, one simulation scaled linearly.
+    assert plan.handovers_seconds(LAST, 100_000) == pytest.approx(60 + 4 * 100_000 / 4096)
+    assert plan.handovers_seconds(LAST, 4096) == pytest.approx(64)
+
+
+def test_the_sweep_stops_where_a_batch_is_predicted_past_what_is_left():
+    assert plan.sweep_stop(None, 65536, 60, 1.0, "x") is None  # nothing to predict from
+    # 16384: compile 30 s + two simulations of 16 s = 62 s.
+    assert plan.sweep_stop(LAST, 16384, 60, 62.5, "x") is None
+    reason = plan.sweep_stop(LAST, 16384, 60, 61.5, "the 240 s sweep budget")
+    assert reason.startswith("predicted 62 s") and reason.endswith("the 240 s sweep budget")
+    # 65536: one simulation of 64 s is past the 60 s limit, however much time is left.
+    assert "limit" in plan.sweep_stop(LAST, 65536, 60, 1e9, "x")
+
+
+def test_the_run_budget_binds_only_when_it_ends_first():
+    # No run budget, or one that leaves more than the sweep's: the sweep's own.
+    assert plan.sweep_left(100.0, 240.0, None, None, 50.0) == (100.0, "the 240 s sweep budget")
+    assert plan.sweep_left(100.0, 240.0, 200.0, 300.0, 50.0)[0] == 100.0
+    left, of = plan.sweep_left(100.0, 240.0, 120.0, 180.0, 50.0)
+    assert left == 70.0
+    assert of == "the 180 s run budget, 50 s held back for the handovers"
+    assert plan.sweep_left(100.0, 240.0, 60.0, 180.0, 0.0) == (60.0, "the 180 s run budget")
+    # Handovers that cannot fit any more are held nothing back for.
+    assert plan.sweep_left(100.0, 240.0, 40.0, 180.0, 50.0) == (40.0, "the 180 s run budget")
+
+
+def _run(seconds, elapsed):
+    return plan.RunBudget(time.perf_counter() - elapsed, seconds)
+
+
+def test_without_a_budget_nothing_is_refused():
+    assert _run(None, 1e6).left() is None
+    assert _run(None, 1e6).rollout_refusal({"batch": 4, "wall_s": 1e3}, 4096) is None
+    assert _run(None, 1e6).handovers_refusal(list(LAST), 100_000) is None
+
+
+def test_the_peer_may_take_half_of_what_is_left():
+    row = {"batch": 1024, "wall_s": 2.0}  # 4096: three simulations of 8 s
+    assert _run(100, 50).rollout_refusal(row, 4096) is None       # 24 s <= 25 s
+    reason = _run(100, 60).rollout_refusal(row, 4096)             # 24 s > 20 s
+    assert reason.startswith("predicted 24 s") and "of the 100 s run budget" in reason
+    assert _run(100, 99).rollout_refusal(None, 4096) is None      # the first always runs
+
+
+def test_handovers_start_only_when_predicted_to_fit():
+    need = plan.handovers_seconds(LAST, 100_000)                  # about 158 s
+    assert _run(300, 300 - need - 5).handovers_refusal(list(LAST), 100_000) is None
+    reason = _run(300, 300 - need + 5).handovers_refusal(list(LAST), 100_000)
+    assert reason.startswith(f"predicted {need:.0f} s (from MJX batch 4096)")
+    assert _run(300, 299).handovers_refusal(None, 100_000) is None  # no MJX batch: try
+    assert _run(300, 299).handovers_refusal(list(LAST), 0) is None
