@@ -20,11 +20,15 @@ class Measured(NamedTuple):
     compile_s: float
     simulations_s: float
 
+    def simulation_s(self, batch: int) -> float:
+        """One simulation of ``batch`` episodes, scaled linearly from this batch's."""
+        return self.simulations_s / 2 * batch / self.batch
+
 
 def handovers_seconds(last: Measured, count: int) -> float:
     """Predicted seconds of ``count`` handovers: planning's and the simulation's
     compilation (each guessed at the last batch's compile time) and one simulation."""
-    return 2 * last.compile_s + last.simulations_s / 2 * count / last.batch
+    return 2 * last.compile_s + last.simulation_s(count)
 
 
 def sweep_stop(last: Measured | None, batch: int, limit_s: float, left_s: float,
@@ -40,7 +44,7 @@ def sweep_stop(last: Measured | None, batch: int, limit_s: float, left_s: float,
     """
     if last is None:
         return None
-    simulation = last.simulations_s / 2 * batch / last.batch
+    simulation = last.simulation_s(batch)
     predicted = last.compile_s + 2 * simulation
     if simulation > limit_s:
         return (f"one simulation predicted at {simulation:.0f} s (scaled from batch "
