@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import datetime
 import json
+import math
 import subprocess
 import sys
 import time
@@ -54,9 +55,9 @@ def parse_timeouts(p, items: list[str]) -> dict[str, float]:
             seconds = float(value)
         except ValueError:
             seconds = None
-        if name not in SCRIPTS or seconds is None or not seconds > 0:
+        if name not in SCRIPTS or seconds is None or not 0 < seconds < math.inf:
             p.error(f"--timeout {item!r}: expected NAME=SECONDS with NAME one of "
-                    f"{', '.join(SCRIPTS)} and SECONDS a positive number")
+                    f"{', '.join(SCRIPTS)} and SECONDS a positive, finite number")
         limits[name] = seconds
     return limits
 

@@ -545,7 +545,7 @@ def main() -> None:
             inference.append(r)
             print(f"infer {name:15s} batch {batch:5d}: jax {r['jax_clips_per_s']:10.0f} "
                   f"clips/s, torch eager {r['torch_clips_per_s']:10.0f} clips/s", flush=True)
-    save()
+            save()  # a run stopped from outside keeps the rows measured so far
     for name, (variables, _) in models.items():
         for batch in preset["train_batches"]:
             try:
@@ -566,7 +566,7 @@ def main() -> None:
                   + ", ".join(f"{side} {k[:-2]} {1000 * v:.1f}"
                               for side in ("jax", "torch") for k, v in stages[side].items()),
                   flush=True)
-    save()
+            save()
     if plan["enabled"]:
         def compiled_inference(r):
             bench_compiled_inference(r, models[r["model"]][1], device, preset["repeat"],

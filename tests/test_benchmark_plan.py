@@ -34,7 +34,7 @@ def test_bad_timeouts_are_usage_errors(capsys):
     p = argparse.ArgumentParser(prog="run.py")
     assert run.parse_timeouts(p, ["robot=300", "speech=90.5"]) == {"robot": 300.0,
                                                                   "speech": 90.5}
-    for item in ("robot", "robot=soon", "robot=0", "rocket=30"):
+    for item in ("robot", "robot=soon", "robot=0", "robot=inf", "robot=nan", "rocket=30"):
         with pytest.raises(SystemExit):
             run.parse_timeouts(p, [item])
         assert repr(item) in capsys.readouterr().err
