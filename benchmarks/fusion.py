@@ -161,9 +161,9 @@ def labelled_inputs(n: int, rng: np.random.Generator):
 
 
 def evaluate_rows(sizes: list[int], subsets: np.ndarray, bandwidth: float,
-                  rng: np.random.Generator) -> list[dict]:
-    """Times evaluate_subsets, its numpy peer and the materialising path at each N."""
-    rows = []
+                  rng: np.random.Generator, rows: list[dict], saved=lambda: None) -> None:
+    """Times evaluate_subsets, its numpy peer and the materialising path at each N,
+    appending a row to ``rows`` and calling ``saved()`` after each."""
     print(f"{'N':>10} {'metrics':>16} {'jax ex/s':>12} {'numpy ex/s':>12} {'ratio':>7} "
           f"{'GB/s':>8} {'of copy':>8} {'materialise':>12} {'ratio':>7}")
     for n in sizes:
@@ -211,16 +211,20 @@ def evaluate_rows(sizes: list[int], subsets: np.ndarray, bandwidth: float,
             print(f"{n:>10} {name:>16} {n / t:>12.3g} {n / t_np:>12.3g} {t_np / t:>7.1f} "
                   f"{floor / 1e9:>8.1f} {floor / bandwidth:>8.0%} {n / t_mat:>12.3g} "
                   f"{t_mat / t:>7.1f}")
-    return rows
+        saved()
 
 
 # On an accelerator: evaluate_subsets alone at this N (the peers would take minutes), inputs
 # made on the device, to measure the share of copy bandwidth at a size where it matters.
 LARGE_N = 10**8
+# Examples per scan step tried at LARGE_N on an accelerator (the default is one of them).
+SWEEP_CHUNKS = (16384, 65536, 262144, 1048576, 4194304)
 
 
-def evaluate_large(n: int, bandwidth: float) -> dict:
-    """``evaluate_subsets`` (summaries only) at ``n`` examples made on the device."""
+def evaluate_large(n: int, bandwidth: float, chunk: int | None = None) -> dict:
+    """``evaluate_subsets`` (summaries only) at ``n`` examples made on the device, in
+    chunks of ``chunk`` examples (None: the backend's default)."""
+    chunk = chunk or default_chunk()
     try:
         k1, k2, k3 = jax.random.split(jax.random.key(0), 3)
         lp = jax.nn.log_softmax(jax.random.normal(k1, (n, M, K)), axis=-1)
@@ -229,18 +233,18 @@ def evaluate_large(n: int, bandwidth: float) -> dict:
         jax.block_until_ready((lp, mask, labels))
 
         def call():
-            return ji.evaluate_subsets(lp, labels, mask, per_example=False)
+            return ji.evaluate_subsets(lp, labels, mask, per_example=False, chunk=chunk)
 
         t = _common.median_time(lambda: jax.block_until_ready(call()), repeat=3, warmup=1)
         floor = lp.nbytes + mask.nbytes + labels.nbytes  # every input read once
         row = {"n": n, "s": t, "examples_per_s": n / t, "floor_bytes": floor,
                "achieved_bytes_per_s": floor / t, "fraction_of_copy_bandwidth":
-               floor / t / bandwidth, "chunk": default_chunk()}
-        print(f"evaluate_subsets at N = {n:.0e}: {n / t:.3g} ex/s, "
+               floor / t / bandwidth, "chunk": chunk}
+        print(f"evaluate_subsets at N = {n:.0e}, chunk {chunk}: {n / t:.3g} ex/s, "
               f"{floor / t / 1e9:.1f} GB/s = {floor / t / bandwidth:.0%} of copy bandwidth")
         return row
     except Exception as e:  # noqa: BLE001 -- out of memory or a backend error: record it
-        return {"n": n, "error": f"{type(e).__name__}: {e}"[:500]}
+        return {"n": n, "chunk": chunk, "error": f"{type(e).__name__}: {e}"[:500]}
 
 
 # XLA:CPU emits a trace event per kernel only with this flag, read when the backend starts.
@@ -328,6 +332,13 @@ def main():
     large = (evaluate_large(LARGE_N, bandwidth)
              if args.preset == "full" and jax.default_backend() != "cpu" else None)
     save(False, evaluate_large=large)
+    # How the scan's chunk (examples per step) sets the rate at that N: the default's
+    # choice, measured (a step's fixed cost against its memory: [K, S, chunk] floats).
+    sweep = []
+    if large is not None:
+        for chunk in SWEEP_CHUNKS:
+            sweep.append(evaluate_large(LARGE_N, bandwidth, chunk))
+            save(False, evaluate_large=large, evaluate_chunk_sweep=sweep)
     print(f"{'N':>10} {'implementation':>16} {'jax ex/s':>12} {'numpy ex/s':>12} {'ratio':>7} "
           f"{'GB/s':>8} {'of copy':>8}")
     for n in [n for n in SIZES[args.preset] if args.max_n is None or n <= args.max_n]:
@@ -356,10 +367,13 @@ def main():
                          "fraction_of_copy_bandwidth": achieved / bandwidth})
             print(f"{n:>10} {name:>16} {n / t_jax:>12.3g} {n / t_np:>12.3g} "
                   f"{t_np / t_jax:>7.1f} {achieved / 1e9:>8.1f} {achieved / bandwidth:>8.0%}")
-        save(False, evaluate_large=large)
+        save(False, evaluate_large=large, evaluate_chunk_sweep=sweep)
     sizes = [n for n in EVALUATE_SIZES[args.preset] if args.max_n is None or n <= args.max_n]
-    evaluated = evaluate_rows(sizes, subsets, bandwidth, rng)
-    save(True, evaluate_rows=evaluated, evaluate_large=large)
+    evaluated = []
+    evaluate_rows(sizes, subsets, bandwidth, rng, evaluated,
+                  lambda: save(False, evaluate_rows=evaluated, evaluate_large=large,
+                               evaluate_chunk_sweep=sweep))
+    save(True, evaluate_rows=evaluated, evaluate_large=large, evaluate_chunk_sweep=sweep)
 
 
 if __name__ == "__main__":

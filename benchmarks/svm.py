@@ -82,6 +82,15 @@ def main() -> None:
     centers = rng.uniform(-2.0, 2.0, (CLASSES, FEATURES))
     key = jax.random.key(0)
     rows = []
+    result = _common.Result(args.out)
+
+    def save(complete: bool) -> None:
+        # Rewritten after each size: a run stopped at its limit keeps what it measured.
+        result.save("svm", {"preset": args.preset, "classes": CLASSES, "features": FEATURES,
+                            "jax_dtype": str(jnp.result_type(float)),
+                            "sklearn_budget_s": args.sklearn_budget, "rows": rows,
+                            "complete": complete})
+
     print(f"{'samples':>8} {'jax fit':>9} {'sk fit':>9} {'ratio':>6} {'jax pred':>9} "
           f"{'sk pred':>9} {'acc jax':>8} {'acc sk':>7} {'mean|dp|':>8}")
     for n in SIZES[args.preset]:
@@ -99,8 +108,8 @@ def main() -> None:
               f"{row.get('sklearn_predict_s', np.nan):>9.4f} {row['jax_accuracy']:>8.3f} "
               f"{row.get('sklearn_accuracy', np.nan):>7.3f} {row.get('mean_abs_dp', np.nan):>8.4f}",
               flush=True)
-    _common.write("svm", {"preset": args.preset, "classes": CLASSES, "features": FEATURES,
-                          "jax_dtype": str(jnp.result_type(float)), "rows": rows}, args.out)
+        save(complete=False)
+    save(complete=True)
 
 
 if __name__ == "__main__":

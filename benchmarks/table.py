@@ -189,10 +189,21 @@ def _evaluate_rows(record: dict) -> list[dict]:
     return sorted(record.get("evaluate_rows") or [], key=lambda r: r["n"])
 
 
+def _evaluate_large(record: dict) -> list[Row]:
+    # Measured on accelerators only, alone (its peers would take minutes at this N).
+    r = record.get("evaluate_large")
+    if not r or "error" in r:
+        return []
+    return [Row("fusion", f"metrics of {record['subsets']} subsets (`evaluate_subsets`, "
+                f"summaries only, chunk {r['chunk']:,}), N={_count(r['n'])}",
+                _rate(r["examples_per_s"], "ex"),
+                floor=_floor(r, "fraction_of_copy_bandwidth", "copy bandwidth"))]
+
+
 def _evaluate_subsets(record: dict) -> list[Row]:
     rows = _evaluate_rows(record)
     if not rows:
-        return []
+        return _evaluate_large(record)
     r = rows[-1]
     figure = (f"metrics of {record['subsets']} subsets without [S, N, K] "
               f"(`evaluate_subsets`), N={_count(r['n'])}")
@@ -202,7 +213,8 @@ def _evaluate_subsets(record: dict) -> list[Row]:
                 _rate(r["numpy_examples_per_s"], "ex"), _ratio(r["ratio_vs_numpy"]), floor),
             Row("fusion", figure, ours, "`fuse_subsets` + `metrics`",
                 _rate(r["materialising_examples_per_s"], "ex"),
-                _ratio(r["ratio_vs_materialising"]), floor)]
+                _ratio(r["ratio_vs_materialising"]), floor),
+            *_evaluate_large(record)]
 
 
 def _floor(row: dict, key: str, of: str) -> str:
@@ -417,6 +429,13 @@ def _scaling(record: dict) -> list[tuple[str, str]]:
         add("`evaluate_subsets` examples/s (× numpy)", _evaluate_rows(record),
             lambda r: _count(r["n"]), with_ratio("jax_examples_per_s", "ex", "ratio_vs_numpy"),
             "N")
+        sweep = [r for r in record.get("evaluate_chunk_sweep") or [] if "error" not in r]
+        if sweep:
+            add(f"`evaluate_subsets` examples/s at N={_count(sweep[0]['n'])}, by chunk", sweep,
+                lambda r: f"{r['chunk']:,}",
+                lambda r: f"{_rate(r['examples_per_s'], 'ex')} "
+                          f"({_percent(r['fraction_of_copy_bandwidth'], 'copy bandwidth')})",
+                "chunk")
     elif name == "online":
         add("batched updates/s (× numpy)", sorted(record["rows"], key=lambda r: r["batch"]),
             lambda r: _count(r["batch"]), with_ratio("jax_updates_per_s", "upd",
