@@ -160,6 +160,41 @@ def labelled_inputs(n: int, rng: np.random.Generator):
     return lp, mask, rng.integers(0, K, n).astype(np.int32)
 
 
+def fuse_rows(sizes: list[int], subsets: np.ndarray, bandwidth: float,
+              rng: np.random.Generator, rows: list[dict], saved=lambda: None) -> None:
+    """Times fuse_subsets (each implementation) against numpy at each N, appending a row
+    to ``rows`` per implementation and calling ``saved()`` after each N."""
+    print(f"{'N':>10} {'implementation':>16} {'jax ex/s':>12} {'numpy ex/s':>12} {'ratio':>7} "
+          f"{'GB/s':>8} {'of copy':>8}")
+    for n in sizes:
+        lp = np.log(rng.dirichlet(np.ones(K), size=(n, M))).astype(np.float32)
+        mask = rng.random((n, M)) < 0.9
+        lp_d, mask_d = jax.device_put(lp), jax.device_put(mask)
+        reference = numpy_fuse_subsets(lp[:1000], mask[:1000], subsets)
+        # numpy at 10^7 takes tens of seconds a call: time it once there.
+        t_np = _common.median_time(lambda: numpy_fuse_subsets(lp, mask, subsets),  # noqa: B023
+                                   warmup=0 if n >= 10**7 else 1, repeat=1 if n >= 10**7 else 3)
+        floor_bytes = lp.nbytes + mask.nbytes + len(subsets) * n * K * 4
+        for impl in (None, *ji.fusion.IMPLEMENTATIONS):
+            def call(impl=impl):
+                return ji.fuse_subsets(lp_d, mask_d, implementation=impl)  # noqa: B023
+
+            np.testing.assert_allclose(np.asarray(call()[:, :1000]), reference, rtol=1e-4,
+                                       atol=1e-4)
+            t_jax = _common.median_time(lambda: call().block_until_ready(), repeat=10,  # noqa: B023
+                                        min_time=0.5)
+            achieved = floor_bytes / t_jax
+            name = impl or "default"
+            rows.append({"n": n, "implementation": name, "jax_s": t_jax, "numpy_s": t_np,
+                         "jax_examples_per_s": n / t_jax, "numpy_examples_per_s": n / t_np,
+                         "ratio_vs_numpy": t_np / t_jax, "floor_bytes": floor_bytes,
+                         "achieved_bytes_per_s": achieved,
+                         "fraction_of_copy_bandwidth": achieved / bandwidth})
+            print(f"{n:>10} {name:>16} {n / t_jax:>12.3g} {n / t_np:>12.3g} "
+                  f"{t_np / t_jax:>7.1f} {achieved / 1e9:>8.1f} {achieved / bandwidth:>8.0%}")
+        saved()
+
+
 def evaluate_rows(sizes: list[int], subsets: np.ndarray, bandwidth: float,
                   rng: np.random.Generator, rows: list[dict], saved=lambda: None) -> None:
     """Times evaluate_subsets, its numpy peer and the materialising path at each N,
@@ -339,41 +374,23 @@ def main():
         for chunk in SWEEP_CHUNKS:
             sweep.append(evaluate_large(LARGE_N, bandwidth, chunk))
             save(False, evaluate_large=large, evaluate_chunk_sweep=sweep)
-    print(f"{'N':>10} {'implementation':>16} {'jax ex/s':>12} {'numpy ex/s':>12} {'ratio':>7} "
-          f"{'GB/s':>8} {'of copy':>8}")
-    for n in [n for n in SIZES[args.preset] if args.max_n is None or n <= args.max_n]:
-        lp = np.log(rng.dirichlet(np.ones(K), size=(n, M))).astype(np.float32)
-        mask = rng.random((n, M)) < 0.9
-        lp_d, mask_d = jax.device_put(lp), jax.device_put(mask)
-        reference = numpy_fuse_subsets(lp[:1000], mask[:1000], subsets)
-        # numpy at 10^7 takes tens of seconds a call: time it once there.
-        t_np = _common.median_time(lambda: numpy_fuse_subsets(lp, mask, subsets),  # noqa: B023
-                                   warmup=0 if n >= 10**7 else 1, repeat=1 if n >= 10**7 else 3)
-        floor_bytes = lp.nbytes + mask.nbytes + len(subsets) * n * K * 4
-        for impl in (None, *ji.fusion.IMPLEMENTATIONS):
-            def call(impl=impl):
-                return ji.fuse_subsets(lp_d, mask_d, implementation=impl)  # noqa: B023
+    parts = {"evaluate_large": large, "evaluate_chunk_sweep": sweep, "evaluate_rows": []}
 
-            np.testing.assert_allclose(np.asarray(call()[:, :1000]), reference, rtol=1e-4,
-                                       atol=1e-4)
-            t_jax = _common.median_time(lambda: call().block_until_ready(), repeat=10,  # noqa: B023
-                                        min_time=0.5)
-            achieved = floor_bytes / t_jax
-            name = impl or "default"
-            rows.append({"n": n, "implementation": name, "jax_s": t_jax, "numpy_s": t_np,
-                         "jax_examples_per_s": n / t_jax, "numpy_examples_per_s": n / t_np,
-                         "ratio_vs_numpy": t_np / t_jax, "floor_bytes": floor_bytes,
-                         "achieved_bytes_per_s": achieved,
-                         "fraction_of_copy_bandwidth": achieved / bandwidth})
-            print(f"{n:>10} {name:>16} {n / t_jax:>12.3g} {n / t_np:>12.3g} "
-                  f"{t_np / t_jax:>7.1f} {achieved / 1e9:>8.1f} {achieved / bandwidth:>8.0%}")
-        save(False, evaluate_large=large, evaluate_chunk_sweep=sweep)
-    sizes = [n for n in EVALUATE_SIZES[args.preset] if args.max_n is None or n <= args.max_n]
-    evaluated = []
-    evaluate_rows(sizes, subsets, bandwidth, rng, evaluated,
-                  lambda: save(False, evaluate_rows=evaluated, evaluate_large=large,
-                               evaluate_chunk_sweep=sweep))
-    save(True, evaluate_rows=evaluated, evaluate_large=large, evaluate_chunk_sweep=sweep)
+    def fusion_table():
+        fuse_rows(sized(SIZES), subsets, bandwidth, rng, rows, lambda: save(False, **parts))
+
+    def evaluate_table():
+        evaluate_rows(sized(EVALUATE_SIZES), subsets, bandwidth, rng, parts["evaluate_rows"],
+                      lambda: save(False, **parts))
+
+    def sized(sizes):
+        return [n for n in sizes[args.preset] if args.max_n is None or n <= args.max_n]
+
+    # On an accelerator evaluate_subsets first: its rows are the ones the goals name.
+    for table in ((fusion_table, evaluate_table) if jax.default_backend() == "cpu"
+                  else (evaluate_table, fusion_table)):
+        table()
+    save(True, **parts)
 
 
 if __name__ == "__main__":

@@ -203,18 +203,31 @@ def main():
     single = latency(rng)
     print(f"{'B':>10} {'jax upd/s':>12} {'donated':>12} {'numpy upd/s':>12} {'ratio':>7} "
           f"{'jax +post':>12} {'numpy +post':>12} {'ratio':>7} {'of copy':>8}")
-    rows = [batched_row(b, rng) for b in SIZES[args.preset]
-            if args.max_b is None or b <= args.max_b]
-    replays = [replay_row(e, rng) for e in REPLAY_EPISODES[args.preset]
-               if args.max_b is None or e <= args.max_b]
-    best = max(r["jax_updates_per_s"] for r in rows)
+    rows, replays = [], []
+    result = _common.Result(args.out)
+
+    def save(complete: bool) -> float:
+        """Rewrites the JSON (a run stopped at its limit keeps what it measured); returns
+        the best batched rate so far."""
+        best = max((r["jax_updates_per_s"] for r in rows), default=0.0)
+        result.save("online", {"preset": args.preset, "M": M, "K": K, "F": F,
+                               "latency": single, "rows": rows, "replay_rows": replays,
+                               "goal_updates_per_s": GOAL_UPDATES_PER_S,
+                               "meets_throughput_goal": bool(best >= GOAL_UPDATES_PER_S),
+                               "complete": complete})
+        return best
+
+    for b in SIZES[args.preset]:
+        if args.max_b is None or b <= args.max_b:
+            rows.append(batched_row(b, rng))
+            save(False)
+    for e in REPLAY_EPISODES[args.preset]:
+        if args.max_b is None or e <= args.max_b:
+            replays.append(replay_row(e, rng))
+            save(False)
+    best = save(True)
     print(f"best batched: {best:.3g} modality updates/s; goal ≥ {GOAL_UPDATES_PER_S:.0e}: "
           f"{'met' if best >= GOAL_UPDATES_PER_S else 'missed'}")
-    _common.write("online", {"preset": args.preset, "M": M, "K": K, "F": F, "latency": single,
-                             "rows": rows, "replay_rows": replays,
-                             "goal_updates_per_s": GOAL_UPDATES_PER_S,
-                             "meets_throughput_goal": bool(best >= GOAL_UPDATES_PER_S)},
-                  args.out)
 
 
 if __name__ == "__main__":
