@@ -12,7 +12,10 @@ probability and correctness per example): ``evaluate_subsets`` (chunked, never h
 [15, N, K]) against numpy in its best form (chunks of rows, the subset sums as one BLAS
 matmul [N·K, M] @ [M, 15], one exp per element, bincount for the bins) and against the
 materialising path (``fuse_subsets``, then ``jaxintent.metrics`` on the [15, N, K]
-result). Its floor: the inputs read once and the per-example outputs written once.
+result). Its floor: the inputs read once and the per-example outputs written once. On an
+accelerator (``--full``) ``evaluate_subsets`` is first measured alone at N = 10^8, with the
+backend's default chunk and then with each of ``SWEEP_CHUNKS`` examples per scan step
+(``evaluate_chunk_sweep``), and its rows come before the fusion rows.
 
     python benchmarks/fusion.py --quick   # this machine: N = 1e3 … 1e6 (metrics 1e4 … 1e6)
     python benchmarks/fusion.py --full    # a GPU: N = 1e3 … 1e7 (metrics 1e4 … 1e7)

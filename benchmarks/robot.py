@@ -66,8 +66,10 @@ SIZES = {
     "quick": {"rollout": [4, 64, 4096], "mjx": [16], "handovers": 0, "mjx_budget_s": 120.0,
               "mjx_simulation_limit_s": 60.0},
     # One GPU call of a few minutes: each MJX batch shape compiles once (tens of seconds).
-    "full": {"rollout": [1024, 4096], "mjx": [1024, 4096, 16384, 65536], "handovers": 100_000,
-             "mjx_budget_s": 240.0, "mjx_simulation_limit_s": 60.0},
+    # The MJX list runs past what an H100 simulates within the limits (its rate still rose
+    # from 16,384 to 65,536): the sweep's stop rules and memory end it, recorded.
+    "full": {"rollout": [1024, 4096], "mjx": [1024, 4096, 16384, 65536, 262144, 1048576],
+             "handovers": 100_000, "mjx_budget_s": 240.0, "mjx_simulation_limit_s": 60.0},
 }
 REACHES_PER_INTENTION = 8  # distinct planned episodes, tiled to each batch
 

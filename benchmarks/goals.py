@@ -1,0 +1,164 @@
+"""Renders the README's performance goals, each as measured, from ``benchmarks/results/``.
+
+    python benchmarks/goals.py                 # print the goals and their verdicts
+    python benchmarks/goals.py --write-readme  # put them between the README's markers
+    python benchmarks/goals.py --check         # exit 1 if the README's block is stale
+
+Each goal names the benchmark whose newest record (on a CPU or on a GPU, as the goal
+says) measures it, the figure read from that record, the target, and the verdict: met,
+or missed by the factor between target and measurement. A goal with no record on such a
+device yet says so; none is asserted in a test (timings are not tests). Standard library
+only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import NamedTuple
+
+import table
+
+START = "<!-- performance goals: start -->"
+END = "<!-- performance goals: end -->"
+COMMAND = "python benchmarks/goals.py --write-readme"
+
+
+class Goal(NamedTuple):
+    """One target: ``measure(record)`` reads (figure, value) pairs from the benchmark's
+    newest record on a GPU (``gpu``) or a CPU; each pair is judged against ``target``."""
+
+    what: str
+    benchmark: str
+    gpu: bool
+    target: float
+    show: Callable[[float], str]        # a value (and the target) as text
+    measure: Callable[[dict], list[tuple[str, float]]]
+    at_most: bool = False               # True: the value must not exceed the target
+
+
+def _evaluate_cpu(record):
+    return [(f"N={table._count(r['n'])}", r["ratio_vs_numpy"])
+            for r in record.get("evaluate_rows") or [] if r["n"] == 10**6]
+
+
+def _evaluate_gpu(record):
+    r = record.get("evaluate_large") or {}
+    return [] if "fraction_of_copy_bandwidth" not in r else [
+        (f"N={table._count(r['n'])}, chunk {r['chunk']:,}", r["fraction_of_copy_bandwidth"])]
+
+
+def _handovers(record):
+    return [(f"{record['episodes']:,} episodes", record["simulate_s"])]
+
+
+def _gesture(record):
+    best = max(record["conditioning"], key=lambda r: r["jax_trajectories_per_s"])
+    return [(f"N={table._count(best['n'])}", best["jax_trajectories_per_s"])]
+
+
+def _speech(record):
+    return [(f"`{r['model']}`, batch {r['batch']}", r["ratio_vs_best_torch"])
+            for r in sorted(record["inference"], key=lambda r: (r["model"], r["batch"]))
+            if r["batch"] in (1, 256) and r.get("ratio_vs_best_torch") is not None]
+
+
+def _percent(x):
+    return table._percent(x, "copy bandwidth")
+
+
+GOALS = (
+    Goal("`evaluate_subsets` over its numpy peer, on a CPU", "fusion", False, 10.0,
+         table._ratio, _evaluate_cpu),
+    Goal("`evaluate_subsets`, share of the GPU's copy bandwidth", "fusion", True, 0.5,
+         _percent, _evaluate_gpu),
+    Goal("MJX env-steps/s on one GPU", "robot", True, 1e7,
+         lambda x: table._rate(x, "env-steps"),
+         lambda r: [("best batch", r["best_env_steps_per_s"]["mjx"])]),
+    Goal("MJX over `mujoco.rollout` on all of that machine's CPU cores", "robot", True, 10.0,
+         table._ratio, lambda r: [("best over best", r["mjx_over_rollout"])]),
+    Goal("10^5 handovers simulated (compilation apart)", "robot-handovers", True, 60.0,
+         table._seconds, _handovers, at_most=True),
+    Goal("gesture conditioning", "gesture", True, 1e6, lambda x: table._rate(x, "traj"),
+         _gesture),
+    Goal("keyword-spotting inference over PyTorch's best (eager or `torch.compile`)",
+         "speech", True, 1.0, table._ratio, _speech),
+)
+
+
+def verdict(goal: Goal, value: float) -> str:
+    """"met", or "missed: N× short" (N: how far the value is from the target)."""
+    met = value <= goal.target if goal.at_most else value >= goal.target
+    if met:
+        return "met"
+    factor = value / goal.target if goal.at_most else goal.target / value
+    return f"missed ({factor:.3g}× short)" if value > 0 else "missed"
+
+
+def _newest(records: list[dict], name: str, gpu: bool) -> dict | None:
+    chosen = [r for r in records if r["benchmark"] == name
+              and (r.get("machine", {}).get("jax_backend") == "gpu") == gpu]
+    return max(chosen, key=lambda r: (str(r["created"]), r["_file"]), default=None)
+
+
+def rows(results: Path = table.RESULTS) -> list[list[str]]:
+    """One row per judged figure: goal, device, figure, measured, target, verdict."""
+    records = table.load_results(results)
+    out = []
+    for goal in GOALS:
+        record = _newest(records, goal.benchmark, goal.gpu)
+        target = ("≤ " if goal.at_most else "≥ ") + goal.show(goal.target)
+        found = table._from(record, goal.measure) if record is not None else []
+        if not found:
+            out.append([goal.what, "GPU" if goal.gpu else "CPU", "", "not measured yet",
+                        target, f"no `{goal.benchmark}` result measures it"])
+        for figure, value in found:
+            out.append([goal.what, table.device_name(record["machine"]), figure,
+                        goal.show(value), target, verdict(goal, value)])
+    return out
+
+
+def render(results: Path = table.RESULTS) -> str:
+    lines = [f"<!-- rendered by `{COMMAND}` from benchmarks/results/ -->",
+             "Each goal against the newest result that measures it (both sides of a "
+             "ratio measured in the same process); \"short\": how far the figure is from "
+             "the target.", ""]
+    lines += table._markdown(["Goal", "Device", "At", "Measured", "Target", "Verdict"],
+                             rows(results))
+    return "\n".join(lines)
+
+
+def write_readme(readme: Path = table.README, results: Path = table.RESULTS) -> bool:
+    text = readme.read_text()
+    if START not in text or END not in text:
+        raise SystemExit(f"{readme}: no {START} ... {END} markers")
+    head, rest = text.split(START, 1)
+    _, tail = rest.split(END, 1)
+    new = f"{head}{START}\n{render(results)}\n{END}{tail}"
+    readme.write_text(new)
+    return new != text
+
+
+def readme_is_current(readme: Path = table.README, results: Path = table.RESULTS) -> bool:
+    return f"{START}\n{render(results)}\n{END}" in readme.read_text()
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    action = p.add_mutually_exclusive_group()
+    action.add_argument("--write-readme", action="store_true")
+    action.add_argument("--check", action="store_true")
+    args = p.parse_args(argv)
+    if args.write_readme:
+        print("README updated" if write_readme() else "README already current")
+        return 0
+    if args.check:
+        return 0 if readme_is_current() else 1
+    print(render())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
