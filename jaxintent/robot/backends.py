@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import functools
 import os
+import time
 from typing import NamedTuple
 
 import jax
@@ -91,6 +92,8 @@ class Simulation(NamedTuple):
     wall_time: float           # s, simulation and monitoring, compilation excluded
     physics_time: float        # s inside the simulator alone (MuJoCo C: the rollout calls,
     #                            without the JAX references and monitor; MJX: wall_time)
+    compile_time: float = 0.0  # s compiling in this call (MJX: the first call of a batch
+    #                            size, step count and recording; MuJoCo C: none)
 
     @property
     def env_steps(self) -> int:
@@ -220,6 +223,7 @@ class MjxBackend:
         self._data = _nonempty(distributed.put(mjx.make_data(model, device=local,
                                                              impl="jax"), replicated))
         self._compiled = {}
+        self.compile_time = 0.0  # s spent compiling so far, over every shape
 
     def close(self):
         """Drops the compiled simulations (their device buffers go with them)."""
@@ -242,7 +246,9 @@ class MjxBackend:
             function = jax.jit(jax.shard_map(
                 body, mesh=self.mesh, in_specs=(P(), P(), P(), P("batch")),
                 out_specs=P("batch"), check_vma=False))
+            t0 = time.perf_counter()
             self._compiled[key] = function.lower(*args).compile()
+            self.compile_time += time.perf_counter() - t0
         return self._compiled[key]
 
     def simulate(self, controller: Controller, plans: HandoverPlan, num_steps: int, *,
@@ -258,6 +264,7 @@ class MjxBackend:
         padded = distributed.put(jax.tree.map(lambda x: np.asarray(x)[index], plans), sharded)
         replicated = distributed.put(controller, NamedSharding(self.mesh, P()))
         args = (self._model.leaves, self._data.leaves, replicated, padded)
+        compiled_before = self.compile_time
         compiled = self._function(args, num_steps, record_every)
         timings = Timings()
         with timings.timed("simulate"):
@@ -269,7 +276,8 @@ class MjxBackend:
             progress.update(batch)
         qpos, ee = ((r[:batch] for r in recorded) if record_every else (None, None))
         return Simulation(monitor=monitor, qpos=qpos, end_effector=ee, num_steps=num_steps,
-                          wall_time=wall, physics_time=wall)
+                          wall_time=wall, physics_time=wall,
+                          compile_time=self.compile_time - compiled_before)
 
 
 class _Nonempty(NamedTuple):

@@ -114,7 +114,8 @@ def anticipate(config: config_dict.ConfigDict, pools: dict[str, ObservationPool]
         draws; calibration: the checked calibration observations; settings, intentions,
         handovers: the wait-for-the-end gate sweep and its simulated handovers.
       params: learned fusion parameters or ``None`` (the IOP).
-      timings: ``anticipation_plan`` and ``anticipation_simulate`` are recorded here.
+      timings: ``anticipation_plan``, ``anticipation_simulate_compile`` and
+        ``anticipation_simulate`` are recorded here.
     """
     s = config.stress
     fractions = np.asarray(s.anticipation_fractions, np.float64)

@@ -133,7 +133,7 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, progress: bool = Tru
                             files=replicate == 0 and distributed.is_main())
         if replicate == 0:
             main = results
-            timings.update(results.timing_s)
+            timings.update({k: v for k, v in results.timing_s.items() if k != "total"})
         else:
             replicates.append(_replicate_json(replicate, results))
     main = main._replace(replicates=tuple(replicates),
@@ -225,8 +225,9 @@ def _evaluate(config, calibration_pool, test_pool, moip, scenario, out: Path,
         write_figure(results, out / "risk_coverage.png")
         if anticipation is not None:
             write_anticipation_figure(anticipation, out / "anticipation.png")
-    timings.seconds["evaluate"] = timings.total()
-    return results._replace(timing_s=timings.rounded())
+    # The rest (draws, gate rows, figures): the stages and "evaluate" add up to the total.
+    timings.seconds["evaluate"] = timings.total() - sum(timings.seconds.values())
+    return results._replace(timing_s=timings.rounded(total=True))
 
 
 def _replicate_json(replicate: int, results: StressResults) -> dict[str, Any]:
@@ -288,7 +289,7 @@ def summary(results: StressResults, out: Path | str = "") -> str:
     """A few lines for the terminal: no gate, the deployed gate, the risk-controlled ones."""
     ungated, deployed = results.settings[0], results.deployed
     sim = results.simulation
-    total = results.timing_s.get("total", results.timing_s.get("evaluate", 0.0))
+    total = results.timing_s["total"]
     lines = [f"{out}: {results.episodes} test episodes, {sim['handovers']} simulated "
              f"handovers ({sim['backend']}, {sim['env_steps_per_s']:,.0f} env-steps/s, "
              f"{sim['wall_time_s']:.1f} s), total {total:.0f} s",

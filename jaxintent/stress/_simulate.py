@@ -44,7 +44,7 @@ def simulate_acted(config: config_dict.ConfigDict, settings: list[Setting],
       config: the full stress config; settings: from ``sweep``; intentions: [N, A + 1]
         the decided intention per observation; draws: the episodes; mask: [N, A + 1, M]
         availability after the boundary check; moip: the gesture model.
-      timings: ``plan`` and ``simulate_including_compilation`` are recorded here.
+      timings: ``plan``, ``simulate_compile`` and ``simulate`` are recorded here.
     """
     acted = np.zeros(intentions.shape, bool)
     for setting in settings:
@@ -63,7 +63,7 @@ def simulate_acted(config: config_dict.ConfigDict, settings: list[Setting],
             ik_iterations=int(config.robot.ik_iterations))
         jax.block_until_ready(plans)
     simulation, devices, threads = simulate_plans(
-        config, scene, controller, plans, timings, stage="simulate_including_compilation",
+        config, scene, controller, plans, timings, stage="simulate",
         desc="simulating", progress=progress)
     outcome = jax.tree.map(np.asarray, episode_lib.outcomes(
         controller, plans, simulation.monitor, draws.labels[n_idx]))
@@ -76,8 +76,9 @@ def simulate_plans(config: config_dict.ConfigDict, scene: Scene,
                    controller: episode_lib.Controller, plans: episode_lib.HandoverPlan,
                    timings: Timings, *, stage: str, desc: str, progress: bool
                    ) -> tuple[Simulation, list[str] | None, int | None]:
-    """Simulates ``plans`` with ``stress.backend`` (timed as ``stage``, a progress bar
-    named ``desc``).
+    """Simulates ``plans`` with ``stress.backend`` (a progress bar named ``desc``), timed
+    as ``<stage>_compile`` (MJX's compilation) and ``stage`` (the rest: simulation, setup
+    and transfers).
 
     Returns:
       ``(simulation, devices, threads)``: MJX's devices, MuJoCo C's rollout threads.
@@ -87,13 +88,16 @@ def simulate_plans(config: config_dict.ConfigDict, scene: Scene,
                                   int(config.robot.step_block))
     options = {"chunk_size": int(s.chunk_size)} if s.backend == "mujoco" else {}
     backend = make_backend(s.backend, scene, **options)
+    whole = Timings()
     try:
-        with timings.timed(stage), tqdm(total=int(np.shape(plans.intention)[0]),
-                                        desc=f"{desc} ({s.backend})", unit="handover",
-                                        disable=not progress) as bar:
+        with whole.timed(stage), tqdm(total=int(np.shape(plans.intention)[0]),
+                                      desc=f"{desc} ({s.backend})", unit="handover",
+                                      disable=not progress) as bar:
             simulation = backend.simulate(controller, plans, steps, progress=bar)
     finally:
         backend.close()
+    timings.update({f"{stage}_compile": simulation.compile_time,
+                    stage: whole.seconds[stage] - simulation.compile_time})
     return (simulation, [str(d) for d in getattr(backend, "devices", [])] or None,
             getattr(backend, "nthread", None))
 
@@ -197,5 +201,6 @@ def simulation_summary(config: config_dict.ConfigDict, handovers: Handovers
     return {"backend": config.stress.backend, "handovers": int(len(handovers.outcome.code)),
             "steps_per_handover": sim.num_steps, "env_steps": sim.env_steps,
             "wall_time_s": sim.wall_time, "env_steps_per_s": sim.env_steps / sim.wall_time,
+            "compile_time_s": sim.compile_time,
             "devices": handovers.devices, "threads": handovers.threads,
             "processes": jax.process_count()}

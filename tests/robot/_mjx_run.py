@@ -23,12 +23,17 @@ def main(source: str, target: str) -> None:
     scene = build_scene(scenario)
     results = {"devices": np.array(len(jax.devices()))}
     for name, devices in (("sharded", jax.devices()), ("single", jax.devices()[:1])):
-        sim = MjxBackend(scene, devices=devices).simulate(controller, plans, num_steps,
-                                                         record_every=record_every)
+        backend = MjxBackend(scene, devices=devices)
+        sim = backend.simulate(controller, plans, num_steps, record_every=record_every)
+        results[f"{name}_compile_time"] = np.array(sim.compile_time)
         results[f"{name}_qpos"] = sim.qpos
         results[f"{name}_end_effector"] = sim.end_effector
         for field, value in sim.monitor._asdict().items():
             results[f"{name}_monitor_{field}"] = value
+    # The same shapes again: compiled already (the last backend's cache).
+    again = backend.simulate(controller, plans, num_steps, record_every=record_every)
+    results["again_compile_time"] = np.array(again.compile_time)
+    results["again_qpos"] = again.qpos
     np.savez(target, **results)
 
 

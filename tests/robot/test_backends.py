@@ -96,6 +96,10 @@ def test_mjx_agrees_with_mujoco_c_and_sharding_changes_nothing(world, handovers,
                    cwd=root, env=env, check=True, timeout=600)
     out = np.load(target)
     assert int(out["devices"]) == 4
+    # Compilation is timed apart, once per shape: the second call reuses it.
+    assert out["sharded_compile_time"] > 0 and out["single_compile_time"] > 0
+    assert out["again_compile_time"] == 0
+    np.testing.assert_array_equal(out["again_qpos"], out["single_qpos"])
     # One episode per device against four on one: the programs vectorise differently, so
     # results agree to float32 rounding, not bit for bit.
     for field in ("qpos", "end_effector", "monitor_final_offset", "monitor_grasp_point"):

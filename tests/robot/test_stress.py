@@ -205,6 +205,14 @@ def test_the_evaluation_end_to_end(world, pool, calibration_pool, tmp_path):
     assert bad["unreachable_handovers"] > 0 and bad["episodes_moved_out_of_reach"] > 0
     sim = results.simulation
     assert sim["env_steps"] == sim["handovers"] * sim["steps_per_handover"]
+    assert sim["compile_time_s"] == 0.0  # MuJoCo C compiles nothing
+    # The stages split the wall time: none counted twice, nothing left out.
+    timing = results.timing_s
+    assert {"gate_sweep", "plan", "simulate_compile", "simulate", "video", "evaluate",
+            "total"} <= set(timing)
+    assert timing["simulate_compile"] == 0.0
+    assert sum(v for k, v in timing.items() if k != "total") == pytest.approx(
+        timing["total"], abs=0.02)
     assert results.robot["joint_limit_violation_episodes"] == 0
     assert "stress.json" not in stress.summary(results) and "no gate" in stress.summary(results)
 
