@@ -13,7 +13,6 @@ only.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -130,34 +129,8 @@ def render(results: Path = table.RESULTS) -> str:
     return "\n".join(lines)
 
 
-def write_readme(readme: Path = table.README, results: Path = table.RESULTS) -> bool:
-    text = readme.read_text()
-    if START not in text or END not in text:
-        raise SystemExit(f"{readme}: no {START} ... {END} markers")
-    head, rest = text.split(START, 1)
-    _, tail = rest.split(END, 1)
-    new = f"{head}{START}\n{render(results)}\n{END}{tail}"
-    readme.write_text(new)
-    return new != text
-
-
-def readme_is_current(readme: Path = table.README, results: Path = table.RESULTS) -> bool:
-    return f"{START}\n{render(results)}\n{END}" in readme.read_text()
-
-
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    action = p.add_mutually_exclusive_group()
-    action.add_argument("--write-readme", action="store_true")
-    action.add_argument("--check", action="store_true")
-    args = p.parse_args(argv)
-    if args.write_readme:
-        print("README updated" if write_readme() else "README already current")
-        return 0
-    if args.check:
-        return 0 if readme_is_current() else 1
-    print(render())
-    return 0
+BLOCK = table.Block(START, END, render, __doc__)
+main = BLOCK.main
 
 
 if __name__ == "__main__":

@@ -22,7 +22,6 @@ Standard library only.
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from pathlib import Path
@@ -95,34 +94,8 @@ def render(results: Path = table.RESULTS) -> str:
     return "\n".join(lines)
 
 
-def write_readme(readme: Path = table.README, results: Path = table.RESULTS) -> bool:
-    text = readme.read_text()
-    if START not in text or END not in text:
-        raise SystemExit(f"{readme}: no {START} ... {END} markers")
-    head, rest = text.split(START, 1)
-    _, tail = rest.split(END, 1)
-    new = f"{head}{START}\n{render(results)}\n{END}{tail}"
-    readme.write_text(new)
-    return new != text
-
-
-def readme_is_current(readme: Path = table.README, results: Path = table.RESULTS) -> bool:
-    text = readme.read_text()
-    return f"{START}\n{render(results)}\n{END}" in text
-
-
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--write-readme", action="store_true")
-    p.add_argument("--check", action="store_true")
-    args = p.parse_args(argv)
-    if args.write_readme:
-        print("README updated" if write_readme() else "README already current")
-        return 0
-    if args.check:
-        return 0 if readme_is_current() else 1
-    print(render())
-    return 0
+BLOCK = table.Block(START, END, render, __doc__)
+main = BLOCK.main
 
 
 if __name__ == "__main__":

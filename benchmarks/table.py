@@ -540,6 +540,46 @@ def write_readme(readme: Path = README, results: Path = RESULTS) -> bool:
     return new != text
 
 
+class Block(NamedTuple):
+    """A README block another script renders (``scaling.py``, ``goals.py``): the text that
+    ``render(results)`` returns goes between the ``start`` and ``end`` marker lines."""
+
+    start: str
+    end: str
+    render: Callable[[Path], str]
+    doc: str  # the script's docstring: its first paragraph describes the command
+
+    def write_readme(self, readme: Path = README, results: Path = RESULTS) -> bool:
+        """Puts the block in the README; returns whether the file changed."""
+        text = Path(readme).read_text()
+        if self.start not in text or self.end not in text:
+            raise SystemExit(f"{readme}: no {self.start} ... {self.end} markers")
+        head, rest = text.split(self.start, 1)
+        _, tail = rest.split(self.end, 1)
+        new = f"{head}{self.start}\n{self.render(results)}\n{self.end}{tail}"
+        Path(readme).write_text(new)
+        return new != text
+
+    def readme_is_current(self, readme: Path = README, results: Path = RESULTS) -> bool:
+        """Whether ``write_readme`` would leave the README as it is."""
+        return f"{self.start}\n{self.render(results)}\n{self.end}" in Path(readme).read_text()
+
+    def main(self, argv: list[str] | None = None) -> int:
+        """Print the block, or ``--write-readme``, or ``--check`` (exit 1 if stale)."""
+        p = argparse.ArgumentParser(description=self.doc.split("\n\n")[0])
+        action = p.add_mutually_exclusive_group()
+        action.add_argument("--write-readme", action="store_true")
+        action.add_argument("--check", action="store_true")
+        args = p.parse_args(argv)
+        if args.write_readme:
+            print("README updated" if self.write_readme() else "README already current")
+            return 0
+        if args.check:
+            return 0 if self.readme_is_current() else 1
+        print(self.render(RESULTS))
+        return 0
+
+
 def readme_is_current(readme: Path = README, results: Path = RESULTS) -> bool:
     """Whether the README's tables are what ``write_readme`` would put there."""
     _, body, _ = _split(Path(readme).read_text(), readme)
