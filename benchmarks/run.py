@@ -26,10 +26,11 @@ import _common
 HERE = Path(__file__).resolve().parent
 SCRIPTS = ("fusion", "online", "svm", "gesture", "speech", "robot", "distributed")
 # Scripts that plan their work by ``--budget SECONDS`` (robot: the whole run; speech: no
-# torch.compile predicted to end past it): given a --timeout, they get it less a margin
-# for starting Python and JAX and writing the JSON, so that they end on their own, with
-# what fits, rather than being stopped midway.
-BUDGETED = ("robot", "speech")
+# torch.compile predicted to end past it; svm: no scikit-learn fit predicted to take more
+# than half of what is left): given a --timeout, they get it less a margin for starting
+# Python and JAX and writing the JSON, so that they end on their own, with what fits,
+# rather than being stopped midway.
+BUDGETED = ("robot", "speech", "svm")
 
 
 def budget_for(limit: float) -> float:
@@ -67,8 +68,8 @@ def main():
     p.add_argument("--only", nargs="+", choices=SCRIPTS, default=list(SCRIPTS),
                    help="run only these benchmarks, in this order")
     p.add_argument("--timeout", nargs="+", default=[], metavar="NAME=SECONDS",
-                   help="stop a benchmark after this many seconds, e.g. robot=300 (robot "
-                        "and speech also plan their work by it: see BUDGETED)")
+                   help="stop a benchmark after this many seconds, e.g. robot=300 (robot, "
+                        "speech and svm also plan their work by it: see BUDGETED)")
     args = p.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     limits = parse_timeouts(p, args.timeout)

@@ -73,11 +73,28 @@ def measure(x, y, x_test, y_test, key, sklearn: bool) -> dict:
     return row
 
 
+def sklearn_refusal(estimate: float, per_fit: float, left: float | None) -> str | None:
+    """Why scikit-learn is not fitted at a size whose one fit is expected to take
+    ``estimate`` seconds (None: it is): over ``per_fit``, or, with ``left`` seconds of the
+    run's budget, its fits (the first, then three timed ones below 10 s) over half of them."""
+    if estimate > per_fit:
+        return f"skipped: fit estimated at {estimate:.0f} s > --sklearn-budget"
+    need = estimate * (4 if estimate < 10 else 1)
+    if left is not None and need > left / 2:
+        return (f"skipped: its fits estimated at {need:.0f} s > half of the {max(left, 0):.0f} s "
+                "left of --budget")
+    return None
+
+
 def main() -> None:
     p = _common.parser(__doc__.splitlines()[0])
     p.add_argument("--sklearn-budget", type=float, default=600.0,
                    help="skip scikit-learn where its fit is expected to take longer (s)")
+    p.add_argument("--budget", type=float, default=None,
+                   help="seconds for the whole run: scikit-learn is skipped at a size whose "
+                        "fits are expected to take more than half of what is left")
     args = p.parse_args()
+    start = time.perf_counter()
     rng = np.random.default_rng(0)
     centers = rng.uniform(-2.0, 2.0, (CLASSES, FEATURES))
     key = jax.random.key(0)
@@ -99,9 +116,11 @@ def main() -> None:
         timed = [r for r in rows if "sklearn_fit_s" in r]
         estimate = (timed[-1]["sklearn_fit_s"] * (y.size / timed[-1]["samples"]) ** 2
                     if timed else 0.0)
-        row = measure(x, y, x_test, y_test, key, sklearn=estimate <= args.sklearn_budget)
-        if "sklearn_fit_s" not in row:
-            row["sklearn"] = f"skipped: fit estimated at {estimate:.0f} s > --sklearn-budget"
+        skip = sklearn_refusal(estimate, args.sklearn_budget, None if args.budget is None
+                               else args.budget - (time.perf_counter() - start))
+        row = measure(x, y, x_test, y_test, key, sklearn=skip is None)
+        if skip:
+            row["sklearn"] = skip
         rows.append(row)
         print(f"{y.size:>8} {row['jax_fit_s']:>9.3f} {row.get('sklearn_fit_s', np.nan):>9.3f} "
               f"{row.get('fit_speedup', np.nan):>6.1f} {row['jax_predict_s']:>9.4f} "

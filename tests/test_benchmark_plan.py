@@ -18,6 +18,7 @@ def test_budgeted_scripts_get_their_timeout_less_a_margin(tmp_path):
     assert robot[:2] == [sys.executable, str(run.HERE / "robot.py")]
     assert robot[2:] == ["--full", "--out", str(tmp_path), "--budget", "180"]
     assert run.command("speech", "full", tmp_path, 600.0)[-2:] == ["--budget", "540"]
+    assert run.command("svm", "full", tmp_path, 35.0)[-2:] == ["--budget", "25"]
     # A script that does not plan its work is only stopped; none without a timeout.
     assert "--budget" not in run.command("fusion", "full", tmp_path, 200.0)
     assert "--budget" not in run.command("robot", "full", tmp_path, None)
@@ -96,3 +97,15 @@ def test_handovers_start_only_when_predicted_to_fit():
     assert reason.startswith(f"predicted {need:.0f} s (from MJX batch 4096)")
     assert _run(300, 299).handovers_refusal(None, 100_000) is None  # no MJX batch: try
     assert _run(300, 299).handovers_refusal(list(LAST), 0) is None
+
+
+def test_svm_leaves_out_the_scikit_learn_fits_that_would_not_fit():
+    svm = load_benchmark("svm")
+    assert svm.sklearn_refusal(3.0, 600.0, None) is None
+    assert "--sklearn-budget" in svm.sklearn_refusal(700.0, 600.0, None)
+    # Below 10 s a fit is timed three more times: 4 x 3 s against half of what is left.
+    assert svm.sklearn_refusal(3.0, 600.0, 24.0) is None
+    assert "half of the 23 s left" in svm.sklearn_refusal(3.0, 600.0, 23.0)
+    # A long fit is timed once.
+    assert svm.sklearn_refusal(30.0, 600.0, 60.0) is None
+    assert svm.sklearn_refusal(30.0, 600.0, 59.0) is not None
