@@ -149,6 +149,15 @@ def main():
 
     sizes = SIZES[args.preset]
     rows = []
+    result = _common.Result(args.out)
+
+    def save(complete: bool) -> None:
+        # Rewritten after each configuration: a run stopped at its limit keeps what it
+        # measured (the speedups come at the end, against the 1 x 1 row).
+        result.save("distributed", {"preset": args.preset, "sizes": sizes, "rows": rows,
+                                    "peer": "1 process x 1 device, same work, same run",
+                                    "complete": complete})
+
     with tempfile.TemporaryDirectory() as tmp:
         for processes, devices in sizes["configs"]:
             target = Path(tmp) / f"{processes}x{devices}.json"
@@ -168,6 +177,7 @@ def main():
                 print(f"{processes}x{devices}: failed with status {code}", file=sys.stderr)
                 rows.append({"processes": processes, "devices_per_process": devices,
                              "failed": code})
+                save(False)
                 continue
             row = {"processes": processes, "devices_per_process": devices,
                    "wall_s": wall, **json.loads(target.read_text())}
@@ -176,6 +186,7 @@ def main():
                   f"{row['handovers']['call_s']:.2f} s ({row['handovers']['env_steps_per_s']:,.0f}"
                   f" env-steps/s), subsets {row['subsets']['call_s']:.3f} s at N = "
                   f"{row['subsets']['examples']:,}", flush=True)
+            save(False)
     base = next((r for r in rows if r.get("processes") == 1
                  and r.get("devices_per_process") == 1 and "failed" not in r), None)
     if base is not None:
@@ -183,9 +194,7 @@ def main():
             if "failed" not in row:
                 for part in ("handovers", "subsets"):
                     row[part]["speedup"] = base[part]["call_s"] / row[part]["call_s"]
-    _common.write("distributed", {"preset": args.preset, "sizes": sizes, "rows": rows,
-                                  "peer": "1 process x 1 device, same work, same run"},
-                  args.out)
+    save(True)
 
 
 def argparse_suppress():

@@ -108,6 +108,19 @@ def main():
     ends = np.stack([h[-1] for h in demos.human])
     rng = np.random.default_rng(1)
     rows = []
+    result = _common.Result(args.out)
+
+    def save(complete: bool) -> None:
+        # Rewritten after each size: a run stopped at its limit keeps what it measured.
+        result.save("gesture", {
+            "preset": args.preset, "demos": len(demos.labels), "intentions": k,
+            "time_samples": c.time_samples, "num_basis": c.num_basis,
+            "fit_s": {"jaxintent": t_fit, "numpy_scipy": t_fit_np},
+            "numpy_conditioner_setup_s": t_setup_np,
+            "copy_bandwidth_bytes_per_s": bandwidth, "conditioning": rows,
+            "complete": complete})
+
+    save(False)
     print(f"device copy bandwidth: {bandwidth / 1e9:.1f} GB/s")
     print(f"{'N':>9} {'jax traj/s':>12} {'numpy traj/s':>13} {'ratio':>7} {'GB/s':>7} "
           f"{'of copy bw':>10}")
@@ -135,12 +148,8 @@ def main():
                      "fraction_of_copy_bandwidth": achieved / bandwidth})
         print(f"{n:>9} {n / t_jax:>12.3g} {n / t_np:>13.3g} {t_np / t_jax:>7.1f} "
               f"{achieved / 1e9:>7.1f} {achieved / bandwidth:>10.0%}")
-    _common.write("gesture", {
-        "preset": args.preset, "demos": len(demos.labels), "intentions": k,
-        "time_samples": c.time_samples, "num_basis": c.num_basis,
-        "fit_s": {"jaxintent": t_fit, "numpy_scipy": t_fit_np},
-        "numpy_conditioner_setup_s": t_setup_np,
-        "copy_bandwidth_bytes_per_s": bandwidth, "conditioning": rows}, args.out)
+        save(False)
+    save(True)
 
 
 if __name__ == "__main__":
