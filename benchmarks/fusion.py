@@ -367,17 +367,16 @@ def main():
     print(f"device copy bandwidth: {bandwidth / 1e9:.1f} GB/s")
     # First: seconds on an accelerator, where the rows' numpy peers take minutes, so that
     # a run stopped at its time limit still holds the copy-bandwidth figure.
-    large = (evaluate_large(LARGE_N, bandwidth)
-             if args.preset == "full" and jax.default_backend() != "cpu" else None)
-    save(False, evaluate_large=large)
-    # How the scan's chunk (examples per step) sets the rate at that N: the default's
-    # choice, measured (a step's fixed cost against its memory: [K, S, chunk] floats).
-    sweep = []
-    if large is not None:
+    parts = {"evaluate_large": None, "evaluate_chunk_sweep": [], "evaluate_rows": []}
+    save(False, **parts)
+    if args.preset == "full" and jax.default_backend() != "cpu":
+        parts["evaluate_large"] = evaluate_large(LARGE_N, bandwidth)
+        save(False, **parts)
+        # How the scan's chunk (examples per step) sets the rate at that N: the default's
+        # choice, measured (a step's fixed cost against its memory: [K, S, chunk] floats).
         for chunk in SWEEP_CHUNKS:
-            sweep.append(evaluate_large(LARGE_N, bandwidth, chunk))
-            save(False, evaluate_large=large, evaluate_chunk_sweep=sweep)
-    parts = {"evaluate_large": large, "evaluate_chunk_sweep": sweep, "evaluate_rows": []}
+            parts["evaluate_chunk_sweep"].append(evaluate_large(LARGE_N, bandwidth, chunk))
+            save(False, **parts)
 
     def fusion_table():
         fuse_rows(sized(SIZES), subsets, bandwidth, rng, rows, lambda: save(False, **parts))

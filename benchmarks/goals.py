@@ -96,18 +96,12 @@ def verdict(goal: Goal, value: float) -> str:
     return f"missed ({factor:.3g}× short)" if value > 0 else "missed"
 
 
-def _newest(records: list[dict], name: str, gpu: bool) -> dict | None:
-    chosen = [r for r in records if r["benchmark"] == name
-              and (r.get("machine", {}).get("jax_backend") == "gpu") == gpu]
-    return max(chosen, key=lambda r: (str(r["created"]), r["_file"]), default=None)
-
-
 def rows(results: Path = table.RESULTS) -> list[list[str]]:
     """One row per judged figure: goal, device, figure, measured, target, verdict."""
     records = table.load_results(results)
     out = []
     for goal in GOALS:
-        record = _newest(records, goal.benchmark, goal.gpu)
+        record = table.newest_of(records, goal.benchmark, goal.gpu)
         target = ("≤ " if goal.at_most else "≥ ") + goal.show(goal.target)
         found = table._from(record, goal.measure) if record is not None else []
         if not found:

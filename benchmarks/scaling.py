@@ -37,16 +37,10 @@ GPUS_PER_HOST = 8
 NETWORK_BYTES_PER_S = 100e9 / 8  # 100 Gb/s Ethernet or InfiniBand per host
 
 
-def _newest(records: list[dict], name: str, gpu: bool) -> dict | None:
-    chosen = [r for r in records if r["benchmark"] == name
-              and (r.get("machine", {}).get("jax_backend") == "gpu") == gpu]
-    return max(chosen, key=lambda r: r["created"], default=None)
-
-
 def render(results: Path = table.RESULTS) -> str:
     records = table.load_results(results)
-    handovers = _newest(records, "robot-handovers", gpu=True)
-    dist = _newest(records, "distributed", gpu=False)
+    handovers = table.newest_of(records, "robot-handovers", gpu=True)
+    dist = table.newest_of(records, "distributed", gpu=False)
     lines = [f"<!-- rendered by `{COMMAND}` from benchmarks/results/ -->"]
     if dist is None:
         return "\n".join(lines + ["No `distributed` benchmark result yet: run "

@@ -133,17 +133,27 @@ def load_results(results: Path) -> list[dict]:
     return records
 
 
+def _stamp(record: dict) -> tuple[str, str]:
+    """What orders records in time: ``created``, then the file name."""
+    return str(record.get("created", "")), record.get("_file", "")
+
+
 def newest(records: Iterable[dict]) -> dict[tuple[str, str], dict]:
     """The newest record (by ``created``, then file name) of each (benchmark, device)."""
     best: dict[tuple[str, str], dict] = {}
     for record in records:
         machine = record.get("machine") if isinstance(record.get("machine"), dict) else {}
         key = (record["benchmark"], device_name(machine))
-        stamp = (str(record.get("created", "")), record.get("_file", ""))
-        if key not in best or stamp > (str(best[key].get("created", "")),
-                                       best[key].get("_file", "")):
+        if key not in best or _stamp(record) > _stamp(best[key]):
             best[key] = record
     return best
+
+
+def newest_of(records: Iterable[dict], benchmark: str, gpu: bool) -> dict | None:
+    """The newest record of ``benchmark`` measured with JAX on a GPU (``gpu``) or not."""
+    chosen = [r for r in records if r["benchmark"] == benchmark
+              and (r.get("machine", {}).get("jax_backend") == "gpu") == gpu]
+    return max(chosen, key=_stamp, default=None)
 
 
 class BadResult(Exception):

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import functools
 import os
-import time
 from typing import NamedTuple
 
 import jax
@@ -223,33 +222,34 @@ class MjxBackend:
         self._data = _nonempty(distributed.put(mjx.make_data(model, device=local,
                                                              impl="jax"), replicated))
         self._compiled = {}
-        self.compile_time = 0.0  # s spent compiling so far, over every shape
 
     def close(self):
         """Drops the compiled simulations (their device buffers go with them)."""
         self._compiled.clear()
 
     def _function(self, args, num_steps: int, record_every: int):
-        """The compiled simulation for these argument shapes (compiled on first use)."""
+        """The compiled simulation for these argument shapes (compiled on first use) and
+        the seconds this call spent compiling it (0 once compiled)."""
         key = (num_steps, record_every, args[-1].start.shape[0])
-        if key not in self._compiled:
-            run = functools.partial(_mjx_episode, hand_mocap=self.scene.hand_mocap,
-                                    end_effector=self.scene.end_effector,
-                                    end_effector_in_hand=self.scene.end_effector_in_hand,
-                                    num_steps=num_steps, record_every=record_every)
-            batched = jax.vmap(run, in_axes=(None, None, None, 0))
+        if key in self._compiled:
+            return self._compiled[key], 0.0
+        run = functools.partial(_mjx_episode, hand_mocap=self.scene.hand_mocap,
+                                end_effector=self.scene.end_effector,
+                                end_effector_in_hand=self.scene.end_effector_in_hand,
+                                num_steps=num_steps, record_every=record_every)
+        batched = jax.vmap(run, in_axes=(None, None, None, 0))
 
-            def body(model_leaves, data_leaves, controller, plans):
-                return batched(self._model.rebuild(model_leaves),
-                               self._data.rebuild(data_leaves), controller, plans)
+        def body(model_leaves, data_leaves, controller, plans):
+            return batched(self._model.rebuild(model_leaves),
+                           self._data.rebuild(data_leaves), controller, plans)
 
-            function = jax.jit(jax.shard_map(
-                body, mesh=self.mesh, in_specs=(P(), P(), P(), P("batch")),
-                out_specs=P("batch"), check_vma=False))
-            t0 = time.perf_counter()
+        function = jax.jit(jax.shard_map(
+            body, mesh=self.mesh, in_specs=(P(), P(), P(), P("batch")),
+            out_specs=P("batch"), check_vma=False))
+        timings = Timings()
+        with timings.timed("compile"):
             self._compiled[key] = function.lower(*args).compile()
-            self.compile_time += time.perf_counter() - t0
-        return self._compiled[key]
+        return self._compiled[key], timings.seconds["compile"]
 
     def simulate(self, controller: Controller, plans: HandoverPlan, num_steps: int, *,
                  record_every: int = 0, progress=None) -> Simulation:
@@ -264,8 +264,7 @@ class MjxBackend:
         padded = distributed.put(jax.tree.map(lambda x: np.asarray(x)[index], plans), sharded)
         replicated = distributed.put(controller, NamedSharding(self.mesh, P()))
         args = (self._model.leaves, self._data.leaves, replicated, padded)
-        compiled_before = self.compile_time
-        compiled = self._function(args, num_steps, record_every)
+        compiled, compile_time = self._function(args, num_steps, record_every)
         timings = Timings()
         with timings.timed("simulate"):
             monitor, recorded = jax.block_until_ready(compiled(*args))
@@ -277,7 +276,7 @@ class MjxBackend:
         qpos, ee = ((r[:batch] for r in recorded) if record_every else (None, None))
         return Simulation(monitor=monitor, qpos=qpos, end_effector=ee, num_steps=num_steps,
                           wall_time=wall, physics_time=wall,
-                          compile_time=self.compile_time - compiled_before)
+                          compile_time=compile_time)
 
 
 class _Nonempty(NamedTuple):
