@@ -143,3 +143,14 @@ def copy_bandwidth(n_bytes: int = 2**30) -> float:
     scale = jax.jit(lambda a: a * 1.5)
     t = median_time(lambda: scale(x).block_until_ready(), repeat=10)
     return 2 * n_bytes / t
+
+
+def peer_row(n: int, jax_s: float, numpy_s: float, floor_bytes: float, bandwidth: float,
+             unit: str) -> dict:
+    """One size of a jax-against-numpy benchmark: both rates (``unit`` per second), their
+    ratio, and the bytes per second jax achieved against the floor and copy bandwidth."""
+    achieved = floor_bytes / jax_s
+    return {"n": n, "jax_s": jax_s, "numpy_s": numpy_s, f"jax_{unit}_per_s": n / jax_s,
+            f"numpy_{unit}_per_s": n / numpy_s, "ratio_vs_numpy": numpy_s / jax_s,
+            "floor_bytes": floor_bytes, "achieved_bytes_per_s": achieved,
+            "fraction_of_copy_bandwidth": achieved / bandwidth}

@@ -188,11 +188,8 @@ def fuse_rows(sizes: list[int], subsets: np.ndarray, bandwidth: float,
                                         min_time=0.5)
             achieved = floor_bytes / t_jax
             name = impl or "default"
-            rows.append({"n": n, "implementation": name, "jax_s": t_jax, "numpy_s": t_np,
-                         "jax_examples_per_s": n / t_jax, "numpy_examples_per_s": n / t_np,
-                         "ratio_vs_numpy": t_np / t_jax, "floor_bytes": floor_bytes,
-                         "achieved_bytes_per_s": achieved,
-                         "fraction_of_copy_bandwidth": achieved / bandwidth})
+            rows.append({"implementation": name, **_common.peer_row(
+                n, t_jax, t_np, floor_bytes, bandwidth, "examples")})
             print(f"{n:>10} {name:>16} {n / t_jax:>12.3g} {n / t_np:>12.3g} "
                   f"{t_np / t_jax:>7.1f} {achieved / 1e9:>8.1f} {achieved / bandwidth:>8.0%}")
         saved()

@@ -141,11 +141,7 @@ def main():
             atol=2e-3)
         floor_bytes = n * (c.time_samples * 7 * 4 + 4 + 3 * 4)
         achieved = floor_bytes / t_jax
-        rows.append({"n": n, "jax_s": t_jax, "numpy_s": t_np,
-                     "jax_trajectories_per_s": n / t_jax, "numpy_trajectories_per_s": n / t_np,
-                     "ratio_vs_numpy": t_np / t_jax, "floor_bytes": floor_bytes,
-                     "achieved_bytes_per_s": achieved,
-                     "fraction_of_copy_bandwidth": achieved / bandwidth})
+        rows.append(_common.peer_row(n, t_jax, t_np, floor_bytes, bandwidth, "trajectories"))
         print(f"{n:>9} {n / t_jax:>12.3g} {n / t_np:>13.3g} {t_np / t_jax:>7.1f} "
               f"{achieved / 1e9:>7.1f} {achieved / bandwidth:>10.0%}")
         save(False)
