@@ -15,7 +15,9 @@ timing, in every process, the two parts of jaxintent that span processes:
 The peer of every configuration is one process with one device doing the same work, in
 the same run of this script; ``speedup`` is its time over the configuration's. On a CPU
 machine the devices are virtual (``jax_num_cpu_devices``) and share its cores, so this
-measures the runtime's overhead, not added compute.
+measures the runtime's overhead, not added compute. On a GPU machine they are its GPUs
+(one process sees the first ``devices`` of them; P processes take one each), and a
+configuration needing more GPUs than the machine has is recorded as skipped, with why.
 
     python benchmarks/distributed.py --quick   # this machine: 1x1, 1x2, 2x1 (B = 64, N = 1e6)
     python benchmarks/distributed.py --full    # a bigger host: also 4x1, B = 1024, N = 1e7
@@ -57,6 +59,28 @@ def child(handovers: int, examples: int, repeat: int, target: str) -> None:
         result.update(processes=jax.process_count(), devices=len(jax.devices()))
         if distributed.is_main():
             Path(target).write_text(json.dumps(result))
+
+
+def configuration_env(processes: int, devices: int, gpus: int,
+                      env: dict[str, str]) -> tuple[dict[str, str] | None, str | None]:
+    """The environment a ``processes`` × ``devices`` configuration runs in on a machine
+    with ``gpus`` GPUs (0: a CPU machine, virtual devices), or ``None`` and why it
+    cannot run there."""
+    if not gpus:
+        return dict(env, JAXINTENT_CPU_DEVICES=str(devices)), None
+    if processes * devices > gpus:
+        return None, f"needs {processes * devices} GPUs, this machine has {gpus}"
+    if processes == 1:
+        return dict(env, CUDA_VISIBLE_DEVICES=",".join(map(str, range(devices)))), None
+    if devices > 1:  # launch gives process i GPU i
+        return None, "more than one GPU per process is not started by distributed.launch"
+    return env, None
+
+
+def _gpus() -> int:
+    import jax
+
+    return 0 if jax.default_backend() == "cpu" else jax.local_device_count()
 
 
 def _handovers(count: int, repeat: int) -> dict:
@@ -155,23 +179,31 @@ def main():
         # Rewritten after each configuration: a run stopped at its limit keeps what it
         # measured (the speedups come at the end, against the 1 x 1 row).
         result.save("distributed", {"preset": args.preset, "sizes": sizes, "rows": rows,
+                                    "devices": f"{gpus} GPUs" if gpus else "virtual CPU",
                                     "peer": "1 process x 1 device, same work, same run",
                                     "complete": complete})
 
+    gpus = _gpus()
     with tempfile.TemporaryDirectory() as tmp:
         for processes, devices in sizes["configs"]:
             target = Path(tmp) / f"{processes}x{devices}.json"
             command = [sys.executable, str(Path(__file__).resolve()), "--child",
                        str(sizes["handovers"]), str(sizes["examples"]),
                        str(sizes["repeat"]), str(target)]
-            env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-                filter(None, [str(HERE), os.environ.get("PYTHONPATH")])))
+            env, why = configuration_env(processes, devices, gpus, dict(
+                os.environ, PYTHONPATH=os.pathsep.join(
+                    filter(None, [str(HERE), os.environ.get("PYTHONPATH")]))))
+            if env is None:
+                print(f"{processes}x{devices}: skipped, {why}", file=sys.stderr)
+                rows.append({"processes": processes, "devices_per_process": devices,
+                             "skipped": why})
+                save(False)
+                continue
             start = time.perf_counter()
             if processes == 1:
-                code = subprocess.call(command, env=dict(env, JAXINTENT_CPU_DEVICES=str(devices)))
+                code = subprocess.call(command, env=env)
             else:
-                code = distributed.launch(command, processes, cpu_devices=devices,
-                                          timeout_s=300, environ=env)
+                code = distributed.launch(command, processes, timeout_s=300, environ=env)
             wall = time.perf_counter() - start
             if code != 0:
                 print(f"{processes}x{devices}: failed with status {code}", file=sys.stderr)
@@ -187,11 +219,11 @@ def main():
                   f" env-steps/s), subsets {row['subsets']['call_s']:.3f} s at N = "
                   f"{row['subsets']['examples']:,}", flush=True)
             save(False)
-    base = next((r for r in rows if r.get("processes") == 1
-                 and r.get("devices_per_process") == 1 and "failed" not in r), None)
+    measured = [r for r in rows if "failed" not in r and "skipped" not in r]
+    base = next((r for r in measured if r["processes"] == 1
+                 and r["devices_per_process"] == 1), None)
     if base is not None:
-        for row in rows:
-            if "failed" not in row:
+        for row in measured:
                 for part in ("handovers", "subsets"):
                     row[part]["speedup"] = base[part]["call_s"] / row[part]["call_s"]
     save(True)

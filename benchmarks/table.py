@@ -384,8 +384,16 @@ def _robot_handovers(record: dict) -> list[Row]:
 
 def _distributed(record: dict) -> list[Row]:
     rows = {(r["processes"], r["devices_per_process"]): r for r in record["rows"]
-            if "failed" not in r}
+            if "failed" not in r and "skipped" not in r}
     base = rows[(1, 1)]
+    skipped = [r for r in record["rows"] if "skipped" in r]
+    if len(rows) == 1 and skipped:  # e.g. a one-GPU machine: the peer alone, and why
+        h, s = base["handovers"], base["subsets"]
+        why = f"no other configuration ran ({skipped[0]['skipped']})"
+        return [Row("distributed", f"MJX handovers, B={h['batch']:,}, 1 process × 1 device",
+                    _rate(h["env_steps_per_s"], "env-steps"), why),
+                Row("distributed", f"`evaluate_subsets_sharded`, N={_count(s['examples'])}, "
+                    "1 process × 1 device", _rate(s["examples_per_s"], "ex"), why)]
     out = []
     for (p, d), r in sorted(rows.items()):
         if (p, d) == (1, 1):

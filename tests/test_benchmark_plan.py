@@ -109,3 +109,24 @@ def test_svm_leaves_out_the_scikit_learn_fits_that_would_not_fit():
     # A long fit is timed once.
     assert svm.sklearn_refusal(30.0, 600.0, 60.0) is None
     assert svm.sklearn_refusal(30.0, 600.0, 59.0) is not None
+
+
+def test_distributed_configurations_follow_the_machines_gpus():
+    distributed = load_benchmark("distributed")
+    base = {"PATH": "/bin"}
+    # A CPU machine: every configuration runs, on virtual devices.
+    env, why = distributed.configuration_env(2, 3, 0, base)
+    assert why is None and env == {"PATH": "/bin", "JAXINTENT_CPU_DEVICES": "3"}
+    # One GPU: only 1 x 1 fits; the rest are skipped with the count they need.
+    env, why = distributed.configuration_env(1, 1, 1, base)
+    assert why is None and env["CUDA_VISIBLE_DEVICES"] == "0"
+    assert "JAXINTENT_CPU_DEVICES" not in env
+    for processes, devices in ((1, 2), (2, 1), (4, 1)):
+        env, why = distributed.configuration_env(processes, devices, 1, base)
+        assert env is None and f"needs {processes * devices} GPUs" in why
+    # Four GPUs: one process sees the first two; four processes take one each (launch).
+    assert distributed.configuration_env(1, 2, 4, base)[0]["CUDA_VISIBLE_DEVICES"] == "0,1"
+    assert distributed.configuration_env(4, 1, 4, base) == (base, None)
+    env, why = distributed.configuration_env(2, 2, 4, base)
+    assert env is None and "more than one GPU per process" in why
+    assert base == {"PATH": "/bin"}  # the caller's environment is not changed

@@ -212,3 +212,23 @@ def test_fusion_profile_names_the_kernels_of_evaluate_subsets(tmp_path):
     assert sum(k["share"] for k in kernels) == pytest.approx(1.0)
     assert all(k["calls"] >= 1 and k["ms"] >= 0 for k in kernels)
     assert "exp" in {k["operation"] for k in kernels}
+
+
+def test_distributed_rows_name_what_was_skipped():
+    def row(p, d, seconds):
+        return {"processes": p, "devices_per_process": d,
+                "handovers": {"batch": 1024, "env_steps_per_s": 1e6 / seconds,
+                              "speedup": 2.0 / seconds},
+                "subsets": {"examples": 10**7, "examples_per_s": 1e8 / seconds,
+                            "speedup": 2.0 / seconds}}
+
+    rows = [row(1, 1, 2.0), {"processes": 2, "devices_per_process": 1,
+                             "skipped": "needs 2 GPUs, this machine has 1"}]
+    lone = table.HEADLINES["distributed"]({"rows": rows})
+    assert [r.figure.endswith("1 process × 1 device") for r in lone] == [True, True]
+    assert all("needs 2 GPUs, this machine has 1" in r.peer for r in lone)
+    assert all(r.ratio == "" for r in lone)
+    # With a configuration beside it, the 1 x 1 row is the peer, not a row of its own.
+    full = table.HEADLINES["distributed"]({"rows": [row(1, 1, 2.0), row(2, 1, 1.0)] + rows[1:]})
+    assert len(full) == 2 and all("2 processes × 1 device" in r.figure for r in full)
+    assert all(r.peer == "1 process × 1 device" for r in full)
