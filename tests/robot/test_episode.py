@@ -1,5 +1,10 @@
 """Handover plans, the reference trajectory, the step monitor and outcome classification."""
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -91,6 +96,51 @@ def test_plan_inputs_are_validated_at_the_boundary(world):
         episode.plan_handovers(c, [9], world.end_points[:1], world.hands[:1])
     with pytest.raises(ValueError, match="end_points must be \\[2, 3\\]"):
         episode.plan_handovers(c, [0, 1], world.end_points[:1], world.hands[:2])
+
+
+def test_plans_made_in_blocks_equal_one_call(world, monkeypatch):
+    from jaxintent.robot import _plan
+
+    # 11 plans (invalid and unobserved ones among them) in blocks of 4: the last block is
+    # padded, and nothing of the padding comes back.
+    idx = np.arange(11) % len(world.labels)
+    end_points, observed = world.end_points[idx].copy(), np.arange(11) % 3 != 0
+    end_points[5] = np.nan
+    args = (world.controller, world.labels[idx], end_points, world.hands[idx], observed)
+    monkeypatch.setattr(_plan, "CPU_PLAN_BLOCK", 64)
+    whole = episode.plan_handovers(*args, ik_iterations=20)
+    monkeypatch.setattr(_plan, "CPU_PLAN_BLOCK", 4)
+    blocked = episode.plan_handovers(*args, ik_iterations=20)
+    assert jax.tree.structure(blocked) == jax.tree.structure(whole)
+    for a, b in zip(jax.tree.leaves(blocked), jax.tree.leaves(whole), strict=True):
+        assert a.shape == b.shape and a.shape[0] == 11
+        if jnp.issubdtype(a.dtype, jnp.floating):  # other batch shapes: other rounding
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)
+        else:
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert not bool(blocked.valid[5]) and bool(blocked.valid[4])
+
+
+_MANY_PLANS = """
+import numpy as np
+from tests.robot.conftest import World
+from jaxintent.robot import episode
+w = World()
+idx = np.arange(8192) % len(w.labels)
+plans = episode.plan_handovers(w.controller, w.labels[idx], w.end_points[idx], w.hands[idx],
+                               ik_iterations=2)
+print(int(np.sum(np.asarray(plans.valid))))
+"""
+
+
+def test_8192_plans_on_a_cpu_do_not_hang():
+    # In one call XLA:CPU (jaxlib 0.10.2) never finished these (CPU_PLAN_BLOCK); a fresh
+    # process, since a deadlocked computation cannot be stopped from inside.
+    root = Path(__file__).resolve().parents[2]
+    done = subprocess.run([sys.executable, "-c", _MANY_PLANS], cwd=root, capture_output=True,
+                          text=True, timeout=180, env={**os.environ, "JAX_PLATFORMS": "cpu"})
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert int(done.stdout.split()[-1]) == 8192
 
 
 def test_bad_inputs_never_reach_the_simulator(world):
