@@ -78,9 +78,12 @@ def configuration_env(processes: int, devices: int, gpus: int,
 
 
 def _gpus() -> int:
-    import jax
-
-    return 0 if jax.default_backend() == "cpu" else jax.local_device_count()
+    """This machine's GPUs (0 on a CPU machine), asked of JAX in a child process: this
+    one must not take a GPU (and, by default, most of its memory) from the runs."""
+    probe = ("import jax; print(0 if jax.default_backend() == 'cpu' "
+             "else jax.local_device_count())")
+    return int(subprocess.run([sys.executable, "-c", probe], check=True, capture_output=True,
+                              text=True).stdout.split()[-1])
 
 
 def _handovers(count: int, repeat: int) -> dict:
