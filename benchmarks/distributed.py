@@ -177,6 +177,7 @@ def main():
     sizes = SIZES[args.preset]
     rows = []
     result = _common.Result(args.out)
+    gpus = _gpus()
 
     def save(complete: bool) -> None:
         # Rewritten after each configuration: a run stopped at its limit keeps what it
@@ -186,7 +187,6 @@ def main():
                                     "peer": "1 process x 1 device, same work, same run",
                                     "complete": complete})
 
-    gpus = _gpus()
     with tempfile.TemporaryDirectory() as tmp:
         for processes, devices in sizes["configs"]:
             target = Path(tmp) / f"{processes}x{devices}.json"
@@ -227,8 +227,8 @@ def main():
                  and r["devices_per_process"] == 1), None)
     if base is not None:
         for row in measured:
-                for part in ("handovers", "subsets"):
-                    row[part]["speedup"] = base[part]["call_s"] / row[part]["call_s"]
+            for part in ("handovers", "subsets"):
+                row[part]["speedup"] = base[part]["call_s"] / row[part]["call_s"]
     save(True)
 
 
