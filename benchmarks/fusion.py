@@ -186,12 +186,14 @@ def fuse_rows(sizes: list[int], subsets: np.ndarray, bandwidth: float,
                                        atol=1e-4)
             t_jax = _common.median_time(lambda: call().block_until_ready(), repeat=10,  # noqa: B023
                                         min_time=0.5)
-            achieved = floor_bytes / t_jax
             name = impl or "default"
-            rows.append({"implementation": name, **_common.peer_row(
-                n, t_jax, t_np, floor_bytes, bandwidth, "examples")})
-            print(f"{n:>10} {name:>16} {n / t_jax:>12.3g} {n / t_np:>12.3g} "
-                  f"{t_np / t_jax:>7.1f} {achieved / 1e9:>8.1f} {achieved / bandwidth:>8.0%}")
+            row = {"implementation": name, **_common.peer_row(
+                n, t_jax, t_np, floor_bytes, bandwidth, "examples")}
+            rows.append(row)
+            print(f"{n:>10} {name:>16} {row['jax_examples_per_s']:>12.3g} "
+                  f"{row['numpy_examples_per_s']:>12.3g} {row['ratio_vs_numpy']:>7.1f} "
+                  f"{row['achieved_bytes_per_s'] / 1e9:>8.1f} "
+                  f"{row['fraction_of_copy_bandwidth']:>8.0%}")
         saved()
 
 

@@ -140,10 +140,12 @@ def main():
             numpy_condition(offsets, gains, intentions[check], points[check], c.time_samples),
             atol=2e-3)
         floor_bytes = n * (c.time_samples * 7 * 4 + 4 + 3 * 4)
-        achieved = floor_bytes / t_jax
-        rows.append(_common.peer_row(n, t_jax, t_np, floor_bytes, bandwidth, "trajectories"))
-        print(f"{n:>9} {n / t_jax:>12.3g} {n / t_np:>13.3g} {t_np / t_jax:>7.1f} "
-              f"{achieved / 1e9:>7.1f} {achieved / bandwidth:>10.0%}")
+        row = _common.peer_row(n, t_jax, t_np, floor_bytes, bandwidth, "trajectories")
+        rows.append(row)
+        print(f"{n:>9} {row['jax_trajectories_per_s']:>12.3g} "
+              f"{row['numpy_trajectories_per_s']:>13.3g} {row['ratio_vs_numpy']:>7.1f} "
+              f"{row['achieved_bytes_per_s'] / 1e9:>7.1f} "
+              f"{row['fraction_of_copy_bandwidth']:>10.0%}")
         save(False)
     save(True)
 
