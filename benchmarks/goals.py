@@ -123,7 +123,7 @@ def render(results: Path = table.RESULTS) -> str:
     return "\n".join(lines)
 
 
-BLOCK = table.Block(START, END, render, __doc__)
+BLOCK = table.Block(START, END, render, __doc__, "the goals table", COMMAND)
 main = BLOCK.main
 
 

@@ -536,100 +536,84 @@ def render(results: Path = RESULTS) -> str:
 
 
 class MarkersMissing(Exception):
-    """The README lacks the performance-table markers."""
-
-
-def _split(text: str, readme: Path) -> tuple[str, str, str]:
-    start, end = text.find(START), text.find(END)
-    if start < 0 or end < 0 or end < start:
-        raise MarkersMissing(
-            f"{readme} lacks the markers of the performance table: add a line `{START}` and, "
-            f"below it, a line `{END}` where the table belongs, then run `{COMMAND}`")
-    return text[:start + len(START)], text[start + len(START):end], text[end:]
-
-
-def write_readme(readme: Path = README, results: Path = RESULTS) -> bool:
-    """Puts the tables between the README's markers; returns whether the file changed."""
-    text = Path(readme).read_text()
-    head, _, tail = _split(text, readme)
-    new = f"{head}\n{render(results)}{tail}"
-    if new != text:
-        Path(readme).write_text(new)
-    return new != text
+    """The README lacks a block's markers."""
 
 
 class Block(NamedTuple):
-    """A README block another script renders (``scaling.py``, ``goals.py``): the text that
-    ``render(results)`` returns goes between the ``start`` and ``end`` marker lines."""
+    """A README block a script renders (this one's tables, ``scaling.py``, ``goals.py``):
+    the text ``render(results)`` returns goes between the ``start`` and ``end`` marker
+    lines, each on a line of its own."""
 
     start: str
     end: str
     render: Callable[[Path], str]
-    doc: str  # the script's docstring: its first paragraph describes the command
+    doc: str      # the script's docstring: its first paragraph describes the command
+    what: str     # what the block holds, in messages ("the performance table")
+    command: str  # the command that writes the block
+
+    def _split(self, text: str, readme: Path) -> tuple[str, str, str]:
+        start, end = text.find(self.start), text.find(self.end)
+        if start < 0 or end < start:
+            raise MarkersMissing(
+                f"{readme} lacks the markers of {self.what}: add a line `{self.start}` and, "
+                f"below it, a line `{self.end}` where it belongs, then run `{self.command}`")
+        cut = start + len(self.start)
+        return text[:cut], text[cut:end], text[end:]
+
+    def _body(self, results: Path) -> str:
+        return "\n" + self.render(results).rstrip("\n") + "\n"
 
     def write_readme(self, readme: Path = README, results: Path = RESULTS) -> bool:
-        """Puts the block in the README; returns whether the file changed."""
+        """Puts the block between the README's markers; returns whether the file changed.
+
+        Raises:
+          MarkersMissing: naming the README and the marker lines to add.
+          BadResult: naming the JSON file and the field it lacks.
+        """
         text = Path(readme).read_text()
-        if self.start not in text or self.end not in text:
-            raise SystemExit(f"{readme}: no {self.start} ... {self.end} markers")
-        head, rest = text.split(self.start, 1)
-        _, tail = rest.split(self.end, 1)
-        new = f"{head}{self.start}\n{self.render(results)}\n{self.end}{tail}"
-        Path(readme).write_text(new)
+        head, _, tail = self._split(text, readme)
+        new = head + self._body(results) + tail
+        if new != text:
+            Path(readme).write_text(new)
         return new != text
 
     def readme_is_current(self, readme: Path = README, results: Path = RESULTS) -> bool:
-        """Whether ``write_readme`` would leave the README as it is."""
-        return f"{self.start}\n{self.render(results)}\n{self.end}" in Path(readme).read_text()
+        """Whether :meth:`write_readme` would leave the README as it is."""
+        _, body, _ = self._split(Path(readme).read_text(), readme)
+        return body == self._body(results)
 
     def main(self, argv: list[str] | None = None) -> int:
-        """Print the block, or ``--write-readme``, or ``--check`` (exit 1 if stale)."""
+        """Print the block, or ``--write-readme``, or ``--check`` (exit 1 if stale); exit 2
+        when the README lacks the markers or a result file is malformed."""
         p = argparse.ArgumentParser(description=self.doc.split("\n\n")[0])
         action = p.add_mutually_exclusive_group()
-        action.add_argument("--write-readme", action="store_true")
-        action.add_argument("--check", action="store_true")
+        action.add_argument("--write-readme", action="store_true",
+                            help=f"replace {self.what} between the README's markers")
+        action.add_argument("--check", action="store_true",
+                            help=f"exit 1 if the README's copy of {self.what} is stale")
+        p.add_argument("--results", type=Path, default=RESULTS, help="folder of the JSON results")
+        p.add_argument("--readme", type=Path, default=README, help="the README to write or check")
         args = p.parse_args(argv)
-        if args.write_readme:
-            print("README updated" if self.write_readme() else "README already current")
-            return 0
-        if args.check:
-            return 0 if self.readme_is_current() else 1
-        print(self.render(RESULTS))
+        try:
+            if args.write_readme:
+                changed = self.write_readme(args.readme, args.results)
+                print(f"{'updated' if changed else 'unchanged'}: {args.readme}")
+            elif args.check:
+                if not self.readme_is_current(args.readme, args.results):
+                    print(f"{args.readme}: {self.what} differs from the JSON in "
+                          f"{args.results}; run `{self.command}`", file=sys.stderr)
+                    return 1
+                print(f"{args.readme}: {self.what} matches {args.results}")
+            else:
+                print(self.render(args.results).rstrip("\n"))
+        except (MarkersMissing, BadResult) as e:
+            print(f"{Path(self.command.split()[1]).name}: {e}", file=sys.stderr)
+            return 2
         return 0
 
 
-def readme_is_current(readme: Path = README, results: Path = RESULTS) -> bool:
-    """Whether the README's tables are what ``write_readme`` would put there."""
-    _, body, _ = _split(Path(readme).read_text(), readme)
-    return body.strip() == render(results).strip()
-
-
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    action = p.add_mutually_exclusive_group()
-    action.add_argument("--write-readme", action="store_true",
-                        help="replace the table between the README's markers")
-    action.add_argument("--check", action="store_true",
-                        help="exit 1 if the README's table differs from the generated one")
-    p.add_argument("--results", type=Path, default=RESULTS, help="folder of the JSON results")
-    p.add_argument("--readme", type=Path, default=README, help="the README to write or check")
-    args = p.parse_args(argv)
-    try:
-        if args.write_readme:
-            changed = write_readme(args.readme, args.results)
-            print(f"{'updated' if changed else 'unchanged'}: {args.readme}")
-        elif args.check:
-            if not readme_is_current(args.readme, args.results):
-                print(f"{args.readme}: the performance table differs from the JSON in "
-                      f"{args.results}; run `{COMMAND}`", file=sys.stderr)
-                return 1
-            print(f"{args.readme}: the performance table matches {args.results}")
-        else:
-            print(render(args.results), end="")
-    except (MarkersMissing, BadResult) as e:
-        print(f"table.py: {e}", file=sys.stderr)
-        return 2
-    return 0
+BLOCK = Block(START, END, render, __doc__, "the performance table", COMMAND)
+write_readme, readme_is_current, main = BLOCK.write_readme, BLOCK.readme_is_current, BLOCK.main
 
 
 if __name__ == "__main__":

@@ -77,6 +77,23 @@ def test_missing_markers_are_an_error(tmp_path, capsys):
     assert readme.read_text() == "# project\n"
 
 
+@pytest.mark.parametrize("script", ["scaling", "goals"])
+def test_every_readme_block_is_written_and_checked_alike(script, tmp_path, capsys):
+    block = load_benchmark(script).BLOCK
+    readme = tmp_path / "README.md"
+    readme.write_text("# project\n")
+    args = ["--readme", str(readme), "--results", str(RESULTS)]
+    assert block.main([*args, "--check"]) == 2
+    assert block.start in capsys.readouterr().err
+    readme.write_text(f"# project\n\n{block.start}\nold\n{block.end}\n\nmore\n")
+    assert block.main([*args, "--check"]) == 1
+    assert block.main([*args, "--write-readme"]) == 0
+    text = readme.read_text()
+    assert text.endswith(f"{block.render(RESULTS)}\n{block.end}\n\nmore\n")
+    assert block.main([*args, "--check"]) == 0
+    assert block.main([*args, "--write-readme"]) == 0 and readme.read_text() == text
+
+
 def test_newest_per_benchmark_and_device(tmp_path):
     robot = sorted(RESULTS.glob("robot-*.json"))
     if not robot:

@@ -30,12 +30,33 @@ NUM_JOINTS = 7
 _NULL_SPACE_EPS = 1e-8  # m²: regularises J Jᵀ in the null-space projector only
 # A minimum-jerk motion peaks at this multiple of its mean speed (s'(τ) = 30τ²(1 − τ)²).
 MINIMUM_JERK_PEAK_SPEED = 15 / 8
+# XLA:CPU (jaxlib 0.10.2) deadlocks running a vmapped IK of 8,192 or more targets in one
+# call: every thread waits and the result never becomes ready (7,000 take 10 s on a 2-core
+# CPU; `--xla_cpu_enable_concurrency_optimized_scheduler=false` also avoids it). On a CPU,
+# :func:`in_cpu_blocks` runs such batches in blocks of this many rows.
+CPU_IK_BLOCK = 4096
 
 
 def minimum_jerk(tau):
     """Minimum-jerk position profile ``s(τ) = 10τ³ − 15τ⁴ + 6τ⁵`` on τ in [0, 1] (Flash &
     Hogan 1985): zero velocity and acceleration at both ends. Works on numpy and JAX."""
     return tau**3 * (10 - 15 * tau + 6 * tau**2)
+
+
+def in_cpu_blocks(fn, *args):
+    """``fn(*args)`` for a jitted, vmapped ``fn`` over the leading axis B of numpy ``args``;
+    on a CPU, in blocks of :data:`CPU_IK_BLOCK` rows (see there why), the last one padded
+    by repeating the last row so that one compilation serves every block. Other backends
+    make one call. Returns ``fn``'s pytree with leading axis B."""
+    b = len(args[0])
+    block = CPU_IK_BLOCK if jax.default_backend() == "cpu" else b
+    if b <= block:
+        return fn(*map(jnp.asarray, args))
+    parts = []
+    for start in range(0, b, block):
+        rows = np.minimum(np.arange(start, start + block), b - 1)
+        parts.append(fn(*(jnp.asarray(x[rows]) for x in args)))
+    return jax.tree.map(lambda *x: jnp.concatenate(x)[:b], *parts)
 
 
 class ArmModel(NamedTuple):

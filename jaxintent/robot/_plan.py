@@ -17,12 +17,6 @@ from jaxintent.robot._controller import Controller
 NUM_PICK_SEGMENTS = 4              # reach above, descend, close the gripper, lift
 _PHASE_GRID = 65                   # samples of phase used to find the peak joint speed
 _WEIGHT_RIDGE = 1e-6               # recovers the conditioned mean's basis weights exactly
-# XLA:CPU (jaxlib 0.10.2) deadlocks running the vmapped IK of 8,192 or more plans in one
-# call: every thread waits and the result never becomes ready (7,000 plans take 10 s on a
-# 2-core CPU; `--xla_cpu_enable_concurrency_optimized_scheduler=false` also avoids it).
-# On a CPU, plans are made in blocks of this many, the last one padded so that one
-# compilation serves them all.
-CPU_PLAN_BLOCK = 4096
 
 
 class HandoverPlan(NamedTuple):
@@ -128,7 +122,7 @@ def plan_handover(controller: Controller, intention: jax.Array, end_point: jax.A
 def plan_handovers(controller: Controller, intentions, end_points, hands, observed=None, *,
                    ik_iterations: int = 150) -> HandoverPlan:
     """Plans B handovers at once: :func:`plan_handover` vmapped and jitted (on a CPU, in
-    blocks of :data:`CPU_PLAN_BLOCK`).
+    blocks of :data:`jaxintent.arm.kinematics.CPU_IK_BLOCK`).
 
     Non-finite end points or hands are not errors: those plans come back invalid and
     hold the home posture, and the episode is counted as ``invalid``.
@@ -160,15 +154,8 @@ def plan_handovers(controller: Controller, intentions, end_points, hands, observ
     dtype = controller.home.dtype
     args = (np.asarray(intentions, np.int32), np.asarray(end_points, dtype),
             np.asarray(hands, dtype), observed)
-    block = CPU_PLAN_BLOCK if jax.default_backend() == "cpu" else b
-    if b <= block:
-        return _plan_handovers(controller, *map(jnp.asarray, args), ik_iterations=ik_iterations)
-    parts = []
-    for start in range(0, b, block):
-        rows = np.minimum(np.arange(start, start + block), b - 1)  # the last block padded
-        parts.append(_plan_handovers(controller, *(jnp.asarray(x[rows]) for x in args),
-                                     ik_iterations=ik_iterations))
-    return jax.tree.map(lambda *x: jnp.concatenate(x)[:b], *parts)
+    plan = functools.partial(_plan_handovers, controller, ik_iterations=ik_iterations)
+    return kinematics.in_cpu_blocks(plan, *args)
 
 
 @jax.jit(static_argnames="ik_iterations")

@@ -145,9 +145,11 @@ def _robot_demonstrations(scenario, config, targets: np.ndarray, labels: np.ndar
                           rng: np.random.Generator) -> tuple[np.ndarray, ...]:
     """Joint trajectories [T_i, 7] from the home posture to IK solutions for ``targets``."""
     arm = kinematics.ARM
-    solution = _solve_handover(jnp.asarray(targets, jnp.float32),
-                               jnp.asarray(scenario.robot_base, jnp.float32),
-                               jnp.float32(scenario.robot_yaw), config.ik_iterations)
+    solve = functools.partial(_solve_handover,
+                              base_position=jnp.asarray(scenario.robot_base, jnp.float32),
+                              base_yaw=jnp.float32(scenario.robot_yaw),
+                              iterations=config.ik_iterations)
+    solution = kinematics.in_cpu_blocks(solve, np.asarray(targets, np.float32))
     q_end, error = np.asarray(solution.q, np.float64), np.asarray(solution.error)
     bad = np.flatnonzero(error > config.ik_tolerance)
     if bad.size:

@@ -99,17 +99,15 @@ def test_plan_inputs_are_validated_at_the_boundary(world):
 
 
 def test_plans_made_in_blocks_equal_one_call(world, monkeypatch):
-    from jaxintent.robot import _plan
-
     # 11 plans (invalid and unobserved ones among them) in blocks of 4: the last block is
     # padded, and nothing of the padding comes back.
     idx = np.arange(11) % len(world.labels)
     end_points, observed = world.end_points[idx].copy(), np.arange(11) % 3 != 0
     end_points[5] = np.nan
     args = (world.controller, world.labels[idx], end_points, world.hands[idx], observed)
-    monkeypatch.setattr(_plan, "CPU_PLAN_BLOCK", 64)
+    monkeypatch.setattr(kinematics, "CPU_IK_BLOCK", 64)
     whole = episode.plan_handovers(*args, ik_iterations=20)
-    monkeypatch.setattr(_plan, "CPU_PLAN_BLOCK", 4)
+    monkeypatch.setattr(kinematics, "CPU_IK_BLOCK", 4)
     blocked = episode.plan_handovers(*args, ik_iterations=20)
     assert jax.tree.structure(blocked) == jax.tree.structure(whole)
     for a, b in zip(jax.tree.leaves(blocked), jax.tree.leaves(whole), strict=True):
@@ -134,7 +132,7 @@ print(int(np.sum(np.asarray(plans.valid))))
 
 
 def test_8192_plans_on_a_cpu_do_not_hang():
-    # In one call XLA:CPU (jaxlib 0.10.2) never finished these (CPU_PLAN_BLOCK); a fresh
+    # In one call XLA:CPU (jaxlib 0.10.2) never finished these (CPU_IK_BLOCK); a fresh
     # process, since a deadlocked computation cannot be stopped from inside.
     root = Path(__file__).resolve().parents[2]
     done = subprocess.run([sys.executable, "-c", _MANY_PLANS], cwd=root, capture_output=True,

@@ -94,6 +94,24 @@ def test_inverse_kinematics_reports_unreachable_targets():
     assert float(jnp.min(result.error)) > 0.3  # reach is < 1.1 m from the shoulder
 
 
+def test_in_cpu_blocks_equals_one_call_and_drops_the_padding(monkeypatch):
+    calls = []
+
+    @jax.jit
+    def fn(x, k):
+        calls.append(x.shape)  # traced once per shape
+        return {"sum": x.sum(axis=1) * k, "k": k}
+
+    x, k = np.arange(22.0).reshape(11, 2), np.arange(11)
+    whole = kinematics.in_cpu_blocks(fn, x, k)
+    monkeypatch.setattr(kinematics, "CPU_IK_BLOCK", 4)
+    blocked = kinematics.in_cpu_blocks(fn, x, k)
+    assert calls == [(11, 2), (4, 2)]  # three blocks of 4 (the last padded), one compile
+    for key in ("sum", "k"):
+        assert blocked[key].shape == (11,)
+        np.testing.assert_array_equal(blocked[key], whole[key])
+
+
 def test_load_arm_refuses_a_body_that_is_not_a_dh_row(tmp_path):
     text = ARM_XML.read_text().replace('<body name="link4" pos="0.0825 0 0" quat="1 1 0 0">',
                                        '<body name="link4" pos="0.0825 0 0" quat="1 0 1 0">')

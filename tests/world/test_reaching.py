@@ -80,6 +80,15 @@ def test_generate_demonstrations_is_deterministic(setup):
         np.testing.assert_array_equal(x, y)
 
 
+def test_demonstrations_solved_in_blocks_equal_one_call(setup, monkeypatch):
+    # On a CPU the handover IK runs in blocks (kinematics.CPU_IK_BLOCK), as planning does.
+    scenario, config, demos = setup
+    monkeypatch.setattr(kinematics, "CPU_IK_BLOCK", 5)
+    again = reaching.generate_demonstrations(scenario, config, np.random.default_rng(0))
+    for x, y in zip(demos.robot, again.robot, strict=True):
+        np.testing.assert_allclose(x, y, rtol=0, atol=1e-5)  # other batch, other rounding
+
+
 def test_robot_demos_go_from_home_to_the_handover_pose_within_limits(setup):
     scenario, config, demos = setup
     arm = kinematics.ARM
