@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from typing import Any, NamedTuple
 
 import jax
@@ -203,4 +204,8 @@ def simulation_summary(config: config_dict.ConfigDict, handovers: Handovers
             "wall_time_s": sim.wall_time, "env_steps_per_s": sim.env_steps / sim.wall_time,
             "compile_time_s": sim.compile_time,
             "devices": handovers.devices, "threads": handovers.threads,
-            "processes": jax.process_count()}
+            "processes": jax.process_count(),
+            # What ran it, so that a result file names its machine (a GPU's model).
+            "machine": {"jax_backend": jax.default_backend(),
+                        "device_kinds": sorted({d.device_kind for d in jax.devices()}),
+                        "cpus": os.cpu_count()}}

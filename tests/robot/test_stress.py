@@ -3,6 +3,7 @@
 import json
 import os
 
+import jax
 import numpy as np
 import pytest
 from ml_collections import config_dict
@@ -206,6 +207,8 @@ def test_the_evaluation_end_to_end(world, pool, calibration_pool, tmp_path):
     sim = results.simulation
     assert sim["env_steps"] == sim["handovers"] * sim["steps_per_handover"]
     assert sim["compile_time_s"] == 0.0  # MuJoCo C compiles nothing
+    assert sim["machine"]["jax_backend"] == jax.default_backend()
+    assert sim["machine"]["device_kinds"] and sim["machine"]["cpus"] >= 1
     # The stages split the wall time: none counted twice, nothing left out.
     timing = results.timing_s
     assert {"gate_sweep", "plan", "simulate_compile", "simulate", "video", "evaluate",
