@@ -106,7 +106,8 @@ def test_in_cpu_blocks_equals_one_call_and_drops_the_padding(monkeypatch):
     whole = kinematics.in_cpu_blocks(fn, x, k)
     monkeypatch.setattr(kinematics, "CPU_IK_BLOCK", 4)
     blocked = kinematics.in_cpu_blocks(fn, x, k)
-    assert calls == [(11, 2), (4, 2)]  # three blocks of 4 (the last padded), one compile
+    # On a CPU three blocks of 4 (the last padded) and one compilation; elsewhere one call.
+    assert calls == ([(11, 2), (4, 2)] if jax.default_backend() == "cpu" else [(11, 2)])
     for key in ("sum", "k"):
         assert blocked[key].shape == (11,)
         np.testing.assert_array_equal(blocked[key], whole[key])
