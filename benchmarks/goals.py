@@ -44,9 +44,19 @@ def _evaluate_cpu(record):
 
 
 def _evaluate_gpu(record):
-    r = record.get("evaluate_large") or {}
-    return [] if "fraction_of_copy_bandwidth" not in r else [
-        (f"N={table._count(r['n'])}, chunk {r['chunk']:,}", r["fraction_of_copy_bandwidth"])]
+    """The default chunk's share and, where the chunk sweep found a better one, its best."""
+    measured = [r for r in [record.get("evaluate_large") or {},
+                            *(record.get("evaluate_chunk_sweep") or [])]
+                if "fraction_of_copy_bandwidth" in r]
+    if not measured:
+        return []
+    default, best = measured[0], max(measured, key=lambda r: r["fraction_of_copy_bandwidth"])
+    rows = [(f"N={table._count(default['n'])}, chunk {default['chunk']:,} (the default)",
+             default["fraction_of_copy_bandwidth"])]
+    if best["chunk"] != default["chunk"]:
+        rows.append((f"N={table._count(best['n'])}, chunk {best['chunk']:,} (the sweep's best)",
+                     best["fraction_of_copy_bandwidth"]))
+    return rows
 
 
 def _handovers(record):

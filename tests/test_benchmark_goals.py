@@ -53,3 +53,26 @@ def test_goals_read_the_newest_record_of_the_device_they_name(tmp_path):
     cpu = rows["`evaluate_subsets` over its numpy peer, on a CPU", ""]
     assert cpu[1:4] == ["CPU", "", "not measured yet"]
     assert rows["MJX env-steps/s on one GPU", ""][5] == "no `robot` result measures it"
+
+
+def test_the_gpu_evaluate_goal_shows_the_default_chunk_and_the_sweeps_best(tmp_path):
+    def large(chunk, share):
+        return {"n": 10**8, "chunk": chunk, "fraction_of_copy_bandwidth": share}
+
+    _write(tmp_path, "fusion", {
+        "benchmark": "fusion", "created": "1", "machine": GPU,
+        "evaluate_large": large(65536, 0.02),
+        "evaluate_chunk_sweep": [large(65536, 0.021), large(1048576, 0.6),
+                                 {"n": 10**8, "chunk": 4194304, "error": "OOM"}]})
+    what = "`evaluate_subsets`, share of the GPU's copy bandwidth"
+    rows = {r[2]: r for r in goals.rows(tmp_path) if r[0] == what}
+    assert rows["N=1e8, chunk 65,536 (the default)"][3:] == [
+        "2.0% of copy bandwidth", "≥ 50% of copy bandwidth", "missed (25× short)"]
+    assert rows["N=1e8, chunk 1,048,576 (the sweep's best)"][5] == "met"
+    assert len(rows) == 2
+    # Where the sweep finds nothing better than the default, the default stands alone.
+    _write(tmp_path, "fusion", {"benchmark": "fusion", "created": "1", "machine": GPU,
+                                "evaluate_large": large(65536, 0.02),
+                                "evaluate_chunk_sweep": [large(16384, 0.01)]})
+    assert [r[2] for r in goals.rows(tmp_path) if r[0] == what] == [
+        "N=1e8, chunk 65,536 (the default)"]
