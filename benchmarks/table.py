@@ -37,7 +37,7 @@ END = "<!-- performance table: end -->"
 COMMAND = "python benchmarks/table.py --write-readme"
 # Table order; a benchmark not named here is left out (there is no builder for it).
 ORDER = ("fusion", "fusion-profile", "online", "svm", "gesture", "speech", "robot",
-         "robot-handovers", "distributed")
+         "robot-handovers", "stress", "distributed")
 # What a field held in the wrong shape raises while a row is built.
 MALFORMED = (TypeError, ValueError, IndexError, ZeroDivisionError, AttributeError)
 
@@ -382,6 +382,21 @@ def _robot_handovers(record: dict) -> list[Row]:
                 f"({_rate(record['env_steps_per_s'], 'env-steps')} simulating)")]
 
 
+# stress.json's stages as the table names them, in the order they run.
+STRESS_STAGES = (("train", "training"), ("pool", "pools"), ("plan", "planning"),
+                 ("simulate_compile", "compiling"), ("simulate", "simulating"),
+                 ("evaluate", "evaluating"))
+
+
+def _stress(record: dict) -> list[Row]:
+    t, sim = record["timing_s"], record["simulation"]
+    # A stage that took no time (MuJoCo C compiles nothing) is left out.
+    stages = ", ".join(f"{name} {_seconds(t[key])}" for key, name in STRESS_STAGES
+                       if t.get(key))
+    return [Row("stress", f"`{record['command']}` end to end ({sim['handovers']:,} "
+                "handovers simulated)", f"{_seconds(record['wall_s'])}: {stages}")]
+
+
 def _distributed(record: dict) -> list[Row]:
     rows = {(r["processes"], r["devices_per_process"]): r for r in record["rows"]
             if "failed" not in r and "skipped" not in r}
@@ -413,7 +428,7 @@ def _distributed(record: dict) -> list[Row]:
 HEADLINES: dict[str, Callable[[dict], list[Row]]] = {
     "fusion": _fusion, "online": _online, "svm": _svm, "gesture": _gesture, "speech": _speech,
     "fusion-profile": _fusion_profile, "robot": _robot, "robot-handovers": _robot_handovers,
-    "distributed": _distributed}
+    "stress": _stress, "distributed": _distributed}
 
 
 # --- per benchmark: scaling ------------------------------------------------------------

@@ -1,0 +1,88 @@
+"""benchmarks/stress.py: ``jaxintent stress`` end to end, as a benchmark record."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from jaxintent import cli
+from tests.helpers import load_benchmark
+
+stress = load_benchmark("stress")
+table = load_benchmark("table")
+
+TIMING = {"train": 80.0, "pool": 40.0, "fusion_fit": 0.0, "gate_sweep": 2.0, "plan": 9.0,
+          "simulate_compile": 14.0, "simulate": 31.0, "video": 0.5, "evaluate": 20.0,
+          "total": 196.5}
+
+
+def _stress_json(episodes, backend):
+    deployed = {"kind": "deployed", "threshold": 0.99, "coverage": 0.7,
+                "wrong_decision_rate": 0.01, "wrong_handover_rate": 0.009,
+                "success_rate": 0.68, "asks_per_episode": 1.0, "outcomes": {"success": 1}}
+    return {"episodes": episodes, "backend": backend, "timing_s": TIMING,
+            "simulation": {"backend": backend, "handovers": 2 * episodes,
+                           "env_steps_per_s": 1e7},
+            "settings": [{**deployed, "kind": "ungated", "threshold": None}, deployed]}
+
+
+def _fake_stress(monkeypatch, code=0):
+    """Replaces the command: records its arguments, writes a stress.json, exits ``code``."""
+    seen = []
+
+    def main(argv):
+        seen.append(argv)
+        def value(flag):
+            return argv[argv.index(flag) + 1]
+
+        (Path(value("--out")) / "stress.json").write_text(
+            json.dumps(_stress_json(int(value("--episodes")), value("--backend"))))
+        return code
+
+    monkeypatch.setattr(cli, "main", main)
+    return seen
+
+
+def test_the_record_holds_the_command_the_stages_and_the_deployed_gate(tmp_path,
+                                                                       monkeypatch):
+    seen = _fake_stress(monkeypatch)
+    assert stress.main(["--full", "--episodes", "500", "--out", str(tmp_path)]) == 0
+    assert seen[0][:5] == ["stress", "--episodes", "500", "--backend", "mjx"]
+    (path,) = tmp_path.glob("stress-*.json")
+    record = json.loads(path.read_text())
+    assert record["benchmark"] == "stress" and "machine" in record
+    assert record["command"] == "jaxintent stress --episodes 500 --backend mjx"
+    assert record["episodes"] == 500 and record["preset"] == "full"
+    assert record["timing_s"] == TIMING and record["wall_s"] >= 0
+    assert record["deployed"] == {"threshold": 0.99, "coverage": 0.7,
+                                  "wrong_decision_rate": 0.01, "wrong_handover_rate": 0.009,
+                                  "success_rate": 0.68, "asks_per_episode": 1.0}
+
+
+def test_the_quick_preset_is_a_thousand_episodes_on_mujoco(tmp_path, monkeypatch):
+    seen = _fake_stress(monkeypatch)
+    assert stress.main(["--out", str(tmp_path)]) == 0
+    assert seen[0][:5] == ["stress", "--episodes", "1000", "--backend", "mujoco"]
+
+
+def test_a_failed_run_writes_nothing(tmp_path, monkeypatch, capsys):
+    _fake_stress(monkeypatch, code=1)
+    assert stress.main(["--out", str(tmp_path)]) == 1
+    assert not list(tmp_path.glob("stress-*.json"))
+    assert "exited with status 1" in capsys.readouterr().err
+
+
+def test_bad_episodes_are_a_usage_error(tmp_path, capsys):
+    with pytest.raises(SystemExit) as e:
+        stress.main(["--episodes", "0", "--out", str(tmp_path)])
+    assert e.value.code == 2 and "--episodes" in capsys.readouterr().err
+
+
+def test_the_table_row_splits_the_wall_time_by_stage():
+    record = {"command": "jaxintent stress --episodes 100000 --backend mjx",
+              "wall_s": 210.0, "timing_s": TIMING, "simulation": {"handovers": 246310}}
+    (row,) = table.HEADLINES["stress"](record)
+    assert row.figure == ("`jaxintent stress --episodes 100000 --backend mjx` end to end "
+                          "(246,310 handovers simulated)")
+    assert row.ours == ("210 s: training 80 s, pools 40 s, planning 9 s, compiling 14 s, "
+                        "simulating 31 s, evaluating 20 s")
