@@ -44,18 +44,19 @@ def _evaluate_cpu(record):
 
 
 def _evaluate_gpu(record):
-    """The default chunk's share and, where the chunk sweep found a better one, its best."""
-    measured = [r for r in [record.get("evaluate_large") or {},
-                            *(record.get("evaluate_chunk_sweep") or [])]
-                if "fraction_of_copy_bandwidth" in r]
-    if not measured:
-        return []
-    default, best = measured[0], max(measured, key=lambda r: r["fraction_of_copy_bandwidth"])
-    rows = [(f"N={table._count(default['n'])}, chunk {default['chunk']:,} (the default)",
-             default["fraction_of_copy_bandwidth"])]
-    if best["chunk"] != default["chunk"]:
-        rows.append((f"N={table._count(best['n'])}, chunk {best['chunk']:,} (the sweep's best)",
-                     best["fraction_of_copy_bandwidth"]))
+    """The default chunk's share and, where the chunk sweep found a better chunk, its best."""
+    def at(r, label):
+        return (f"N={table._count(r['n'])}, chunk {r['chunk']:,} ({label})",
+                r["fraction_of_copy_bandwidth"])
+
+    default = record.get("evaluate_large") or {}
+    rows = [at(default, "the default")] if "fraction_of_copy_bandwidth" in default else []
+    sweep = [r for r in record.get("evaluate_chunk_sweep") or []
+             if "fraction_of_copy_bandwidth" in r]
+    best = max(sweep, key=lambda r: r["fraction_of_copy_bandwidth"], default=None)
+    if best is not None and best["chunk"] != default.get("chunk") and (
+            best["fraction_of_copy_bandwidth"] > default.get("fraction_of_copy_bandwidth", 0)):
+        rows.append(at(best, "the sweep's best"))
     return rows
 
 

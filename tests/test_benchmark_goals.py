@@ -76,3 +76,13 @@ def test_the_gpu_evaluate_goal_shows_the_default_chunk_and_the_sweeps_best(tmp_p
                                 "evaluate_chunk_sweep": [large(16384, 0.01)]})
     assert [r[2] for r in goals.rows(tmp_path) if r[0] == what] == [
         "N=1e8, chunk 65,536 (the default)"]
+    # Nor where its best is the default's chunk; a sweep alone is its best.
+    _write(tmp_path, "fusion", {"benchmark": "fusion", "created": "1", "machine": GPU,
+                                "evaluate_large": large(65536, 0.02),
+                                "evaluate_chunk_sweep": [large(65536, 0.03)]})
+    assert [r[2] for r in goals.rows(tmp_path) if r[0] == what] == [
+        "N=1e8, chunk 65,536 (the default)"]
+    _write(tmp_path, "fusion", {"benchmark": "fusion", "created": "1", "machine": GPU,
+                                "evaluate_chunk_sweep": [large(16384, 0.01)]})
+    assert [r[2] for r in goals.rows(tmp_path) if r[0] == what] == [
+        "N=1e8, chunk 16,384 (the sweep's best)"]
