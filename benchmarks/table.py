@@ -389,12 +389,18 @@ STRESS_STAGES = (("train", "training"), ("pool", "pools"), ("plan", "planning"),
 
 
 def _stress(record: dict) -> list[Row]:
-    t, sim = record["timing_s"], record["simulation"]
+    t = record["timing_s"]
     # A stage that took no time (MuJoCo C compiles nothing) is left out.
     stages = ", ".join(f"{name} {_seconds(t[key])}" for key, name in STRESS_STAGES
-                       if t.get(key))
-    return [Row("stress", f"`{record['command']}` end to end ({sim['handovers']:,} "
-                "handovers simulated)", f"{_seconds(record['wall_s'])}: {stages}")]
+                       if t.get(key)) or "no stage ended"
+    if not record.get("complete", True):  # stopped at its limit, or failed: how far it got
+        how = (f"exited with status {record['exit_code']}" if "exit_code" in record
+               else "stopped before it ended")
+        return [Row("stress", f"`{record['command']}` {how}",
+                    f"{stages}; last written {_seconds(record['wall_s'])} in")]
+    return [Row("stress", f"`{record['command']}` end to end "
+                f"({record['simulation']['handovers']:,} handovers simulated)",
+                f"{_seconds(record['wall_s'])}: {stages}")]
 
 
 def _distributed(record: dict) -> list[Row]:

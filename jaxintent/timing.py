@@ -6,13 +6,19 @@
     timings.rounded()        # {"train": 12.345}
 
 One helper instead of hand-placed ``perf_counter`` pairs; a stage timed twice adds up.
+Each stage, as it ends, is also a DEBUG record of the ``jaxintent.timing`` logger whose
+``stage`` and ``seconds`` attributes say which and how long, so a caller can follow a long
+run while it goes (``benchmarks/stress.py`` keeps a partial record that way).
 """
 
 from __future__ import annotations
 
 import contextlib
+import logging
 import time
 from collections.abc import Iterator
+
+log = logging.getLogger("jaxintent.timing")
 
 
 class Timings:
@@ -29,7 +35,9 @@ class Timings:
         try:
             yield
         finally:
-            self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
+            seconds = time.perf_counter() - t0
+            self.seconds[name] = self.seconds.get(name, 0.0) + seconds
+            log.debug("%s: %.3f s", name, seconds, extra={"stage": name, "seconds": seconds})
 
     def total(self) -> float:
         """Seconds since this object was made."""

@@ -65,11 +65,11 @@ def test_the_quick_preset_is_a_thousand_episodes_on_mujoco(tmp_path, monkeypatch
     assert seen[0][:5] == ["stress", "--episodes", "1000", "--backend", "mujoco"]
 
 
-def test_a_failed_run_writes_nothing(tmp_path, monkeypatch, capsys):
+def test_a_run_failing_before_any_stage_ends_writes_nothing(tmp_path, monkeypatch, capsys):
     _fake_stress(monkeypatch, code=1)
     assert stress.main(["--out", str(tmp_path)]) == 1
     assert not list(tmp_path.glob("stress-*.json"))
-    assert "exited with status 1" in capsys.readouterr().err
+    assert "exited with status 1 after 0 s; nothing written" in capsys.readouterr().err
 
 
 def test_bad_episodes_are_a_usage_error(tmp_path, capsys):
@@ -86,3 +86,73 @@ def test_the_table_row_splits_the_wall_time_by_stage():
                           "(246,310 handovers simulated)")
     assert row.ours == ("210 s: training 80 s, pools 40 s, planning 9 s, compiling 14 s, "
                         "simulating 31 s, evaluating 20 s")
+
+
+
+def _staged_stress(monkeypatch, results: Path, stages, code=0):
+    """Replaces the command by one that times ``stages`` with the package's own timer
+    (then writes a stress.json if ``code`` is 0); returns the benchmark's record as it
+    stood after each stage."""
+    from jaxintent.timing import Timings
+
+    seen = []
+
+    def main(argv):
+        timings = Timings()
+        for name in stages:
+            with timings.timed(name):
+                pass
+            (path,) = results.glob("stress-*.json")
+            seen.append(json.loads(path.read_text()))
+        if code == 0:
+            out = Path(argv[argv.index("--out") + 1])
+            (out / "stress.json").write_text(json.dumps(_stress_json(10, "mujoco")))
+        return code
+
+    monkeypatch.setattr(cli, "main", main)
+    return seen
+
+
+def test_the_record_is_kept_as_each_stage_ends_and_completed_at_the_end(tmp_path,
+                                                                        monkeypatch):
+    seen = _staged_stress(monkeypatch, tmp_path, ["train", "pool", "plan", "pool"])
+    assert stress.main(["--episodes", "10", "--out", str(tmp_path)]) == 0
+    assert [list(r["timing_s"]) for r in seen] == [
+        ["train"], ["train", "pool"], ["train", "pool", "plan"], ["train", "pool", "plan"]]
+    assert all(r["complete"] is False and r["episodes"] == 10 for r in seen)
+    assert seen[-1]["timing_s"]["pool"] >= seen[-2]["timing_s"]["pool"]  # summed by name
+    (path,) = tmp_path.glob("stress-*.json")  # one file, rewritten whole at the end
+    final = json.loads(path.read_text())
+    assert final["complete"] is True and final["timing_s"] == TIMING
+
+
+def test_a_failed_run_keeps_its_partial_record_with_the_exit_status(tmp_path, monkeypatch,
+                                                                    capsys):
+    _staged_stress(monkeypatch, tmp_path, ["train"], code=3)
+    assert stress.main(["--out", str(tmp_path)]) == 1
+    (path,) = tmp_path.glob("stress-*.json")
+    record = json.loads(path.read_text())
+    assert record["complete"] is False and record["exit_code"] == 3
+    assert list(record["timing_s"]) == ["train"]
+    assert "partial record" in capsys.readouterr().err
+    (row,) = table.HEADLINES["stress"](record)
+    assert row.figure.endswith("exited with status 3")
+    assert row.ours.startswith("no stage ended; last written")  # 0 s stages: left out
+
+
+def test_the_stages_do_not_reach_the_commands_stderr(tmp_path, monkeypatch, capsys):
+    import logging
+
+    _staged_stress(monkeypatch, tmp_path, ["train"])
+    assert stress.main(["--out", str(tmp_path)]) == 0
+    assert "train:" not in capsys.readouterr().err
+    timing = logging.getLogger("jaxintent.timing")
+    assert timing.propagate and not timing.handlers  # as it was before the run
+
+
+def test_a_stopped_runs_row_says_how_far_it_got():
+    record = {"command": "jaxintent stress --episodes 100000 --backend mjx",
+              "complete": False, "wall_s": 130.0, "timing_s": {"train": 90.0, "pool": 40.0}}
+    (row,) = table.HEADLINES["stress"](record)
+    assert row.figure.endswith("--backend mjx` stopped before it ended")
+    assert row.ours == "training 90 s, pools 40 s; last written 130 s in"
