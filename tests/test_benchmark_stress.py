@@ -26,26 +26,36 @@ def _stress_json(episodes, backend):
             "settings": [{**deployed, "kind": "ungated", "threshold": None}, deployed]}
 
 
-def _fake_stress(monkeypatch, code=0):
-    """Replaces the command: records its arguments, writes a stress.json, exits ``code``."""
-    seen = []
+def _fake_stress(monkeypatch, results: Path | None = None, stages=(), code=0):
+    """Replaces the command by one that times ``stages`` with the package's own timer,
+    writes a stress.json and exits ``code``; returns the arguments it was called with and
+    the benchmark's record in ``results`` as it stood after each stage."""
+    from jaxintent.timing import Timings
+
+    seen, records = [], []
 
     def main(argv):
         seen.append(argv)
         def value(flag):
             return argv[argv.index(flag) + 1]
 
+        timings = Timings()
+        for name in stages:
+            with timings.timed(name):
+                pass
+            (path,) = results.glob("stress-*.json")
+            records.append(json.loads(path.read_text()))
         (Path(value("--out")) / "stress.json").write_text(
             json.dumps(_stress_json(int(value("--episodes")), value("--backend"))))
         return code
 
     monkeypatch.setattr(cli, "main", main)
-    return seen
+    return seen, records
 
 
 def test_the_record_holds_the_command_the_stages_and_the_deployed_gate(tmp_path,
                                                                        monkeypatch):
-    seen = _fake_stress(monkeypatch)
+    seen, _ = _fake_stress(monkeypatch)
     assert stress.main(["--full", "--episodes", "500", "--out", str(tmp_path)]) == 0
     assert seen[0][:5] == ["stress", "--episodes", "500", "--backend", "mjx"]
     (path,) = tmp_path.glob("stress-*.json")
@@ -60,7 +70,7 @@ def test_the_record_holds_the_command_the_stages_and_the_deployed_gate(tmp_path,
 
 
 def test_the_quick_preset_is_a_thousand_episodes_on_mujoco(tmp_path, monkeypatch):
-    seen = _fake_stress(monkeypatch)
+    seen, _ = _fake_stress(monkeypatch)
     assert stress.main(["--out", str(tmp_path)]) == 0
     assert seen[0][:5] == ["stress", "--episodes", "1000", "--backend", "mujoco"]
 
@@ -88,34 +98,9 @@ def test_the_table_row_splits_the_wall_time_by_stage():
                         "simulating 31 s, evaluating 20 s")
 
 
-
-def _staged_stress(monkeypatch, results: Path, stages, code=0):
-    """Replaces the command by one that times ``stages`` with the package's own timer
-    (then writes a stress.json if ``code`` is 0); returns the benchmark's record as it
-    stood after each stage."""
-    from jaxintent.timing import Timings
-
-    seen = []
-
-    def main(argv):
-        timings = Timings()
-        for name in stages:
-            with timings.timed(name):
-                pass
-            (path,) = results.glob("stress-*.json")
-            seen.append(json.loads(path.read_text()))
-        if code == 0:
-            out = Path(argv[argv.index("--out") + 1])
-            (out / "stress.json").write_text(json.dumps(_stress_json(10, "mujoco")))
-        return code
-
-    monkeypatch.setattr(cli, "main", main)
-    return seen
-
-
 def test_the_record_is_kept_as_each_stage_ends_and_completed_at_the_end(tmp_path,
                                                                         monkeypatch):
-    seen = _staged_stress(monkeypatch, tmp_path, ["train", "pool", "plan", "pool"])
+    _, seen = _fake_stress(monkeypatch, tmp_path, ["train", "pool", "plan", "pool"])
     assert stress.main(["--episodes", "10", "--out", str(tmp_path)]) == 0
     assert [list(r["timing_s"]) for r in seen] == [
         ["train"], ["train", "pool"], ["train", "pool", "plan"], ["train", "pool", "plan"]]
@@ -128,7 +113,7 @@ def test_the_record_is_kept_as_each_stage_ends_and_completed_at_the_end(tmp_path
 
 def test_a_failed_run_keeps_its_partial_record_with_the_exit_status(tmp_path, monkeypatch,
                                                                     capsys):
-    _staged_stress(monkeypatch, tmp_path, ["train"], code=3)
+    _fake_stress(monkeypatch, tmp_path, ["train"], code=3)
     assert stress.main(["--out", str(tmp_path)]) == 1
     (path,) = tmp_path.glob("stress-*.json")
     record = json.loads(path.read_text())
@@ -143,7 +128,7 @@ def test_a_failed_run_keeps_its_partial_record_with_the_exit_status(tmp_path, mo
 def test_the_stages_do_not_reach_the_commands_stderr(tmp_path, monkeypatch, capsys):
     import logging
 
-    _staged_stress(monkeypatch, tmp_path, ["train"])
+    _fake_stress(monkeypatch, tmp_path, ["train"])
     assert stress.main(["--out", str(tmp_path)]) == 0
     assert "train:" not in capsys.readouterr().err
     timing = logging.getLogger("jaxintent.timing")
