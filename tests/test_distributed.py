@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from jaxintent import distributed, evaluate_subsets
+from jaxintent.distributed import _launch as _launch_module
 from tests.helpers import assert_close
 
 pytestmark = pytest.mark.multiprocess
@@ -69,6 +70,21 @@ def test_a_process_arriving_late_at_a_collective_is_waited_for():
     code, out, err, _ = _launch("late", 35)
     assert code == 0, err
     assert out.split() == ["4"]  # [0, 1] + [1, 2], printed by rank 0 only
+
+
+@pytest.mark.parametrize("cut", [1, 3, 9, 200])
+def test_a_gloo_message_inside_a_line_of_process_0_goes_to_stderr(cut):
+    # Seen in a run: print() wrote "4", gloo its line, then print() the newline.
+    stream = ("4" + _launch_module._GLOO + "Rank 0 is connected to 1 peer ranks.\n\n"
+              + "done\n" + _launch_module._GLOO + "unfinished").encode()
+    out, err = io.StringIO(), io.StringIO()
+    sink = _launch_module._Stream(0, True, out, err)
+    for i in range(0, len(stream), cut):
+        sink.write(stream[i:i + cut])
+    sink.write(b"")
+    assert out.getvalue() == "4\ndone\n"
+    assert err.getvalue() == ("[rank 0] [Gloo] Rank 0 is connected to 1 peer ranks.\n"
+                              "[rank 0] [Gloo] unfinished\n")
 
 
 def _by_hand(rank, count, port, mode="die", timeout_s=5):

@@ -146,16 +146,36 @@ class _Stream:
             self.stderr.write(text)
             self.stderr.flush()
             return
-        *lines, self.pending = (self.pending + text).split("\n")
+        text = self.pending + text
+        if self.rank == 0:
+            text = self._take_gloo(text, final=not chunk)
+        *lines, self.pending = text.split("\n")
         if not chunk and self.pending:
             lines, self.pending = [*lines, self.pending], ""
         for line in lines:
-            if self.rank == 0 and self.is_stdout and not line.startswith(_GLOO):
+            if self.rank == 0:
                 self.stdout.write(line + "\n")
                 self.stdout.flush()
             else:
-                self.stderr.write(f"[rank {self.rank}] {line}\n")
-                self.stderr.flush()
+                self._to_stderr(line)
+
+    def _take_gloo(self, text: str, final: bool) -> str:
+        """Moves each finished gloo message in process 0's standard output to ``stderr``
+        and returns the rest. Gloo and Python write the same descriptor, so a message
+        can land inside a line of the command's (``print`` writes the text and its
+        newline apart): ``4[Gloo] Rank 0 is connected…\\n\\n`` leaves ``4\\n``."""
+        while (start := text.find(_GLOO)) >= 0:
+            end = text.find("\n", start)
+            if end < 0 and not final:
+                break  # the rest of the message has not come yet
+            end = len(text) if end < 0 else end
+            self._to_stderr(text[start:end])
+            text = text[:start] + text[end + 1:]
+        return text
+
+    def _to_stderr(self, line: str) -> None:
+        self.stderr.write(f"[rank {self.rank}] {line}\n")
+        self.stderr.flush()
 
 
 def _stop(children: list[subprocess.Popen]) -> None:
