@@ -15,7 +15,8 @@ The library's public API, importable from here:
   on first use so that ``import jaxintent.fusion`` does not import every modality);
 * the scenario: ``Scenario`` and its ``Intention``;
 * checks at the boundary: ``validate_distribution``, ``validate_labels``,
-  ``validate_weights``;
+  ``validate_weights``, and ``checks`` (the checking mode: value checks of the jitted
+  API's inputs, e.g. probabilities passed where log-probabilities belong);
 * modules: ``metrics`` (accuracy, entropy, calibration), ``reliability`` (the fusion
   models, their fits and files) and ``online`` (streaming fusion).
 
@@ -43,13 +44,18 @@ from jaxintent.fusion import (
 from jaxintent.modality import UNAVAILABLE, Modality
 from jaxintent.reliability import Fusion, FusionModel
 from jaxintent.scenario import Intention, Scenario
-from jaxintent.validation import validate_distribution, validate_labels, validate_weights
+from jaxintent.validation import (
+    checks,
+    validate_distribution,
+    validate_labels,
+    validate_weights,
+)
 
 __all__ = [
     "LOG_PROBABILITY_FLOOR", "MODALITIES", "PROBABILITY_FLOOR", "UNAVAILABLE",
     "ClassifierOutputs", "Fusion", "FusionModel", "Intention", "Modality", "OutputNames",
-    "Scenario", "SubsetSummary", "evaluate_subsets", "evaluate_subsets_sharded", "fuse",
-    "fuse_subsets", "metrics", "online", "reliability", "subset_masks",
+    "Scenario", "SubsetSummary", "checks", "evaluate_subsets", "evaluate_subsets_sharded",
+    "fuse", "fuse_subsets", "metrics", "online", "reliability", "subset_masks",
     "validate_distribution", "validate_labels", "validate_weights",
 ]
 

@@ -21,6 +21,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxintent.validation import check_log_probs, run_check, validate_weights
+
 # Probabilities are floored at this value before fusion (libsvm clips pairwise
 # probabilities to [1e-7, 1 - 1e-7] for the same reason): a single classifier saying
 # "impossible" must not veto every other modality with log(0) = -inf, and the product
@@ -41,21 +43,94 @@ def fuse(log_probs: jax.Array, mask: jax.Array | None = None,
       mask: [..., M] bool, False where a modality is unavailable; ``None`` = all available.
         With every modality masked the result is the prior.
       weights: [M] or [..., M] non-negative reliability weights; ``None`` = all ones (the
-        Independent Opinion Pool). Not checked inside ``jit``; see ``validate_weights``.
+        Independent Opinion Pool).
       log_prior: [K] or [..., K] log prior over intentions; ``None`` = uniform.
 
     Returns:
       [..., K] normalised log-probabilities.
 
+    Raises:
+      ValueError: for shapes that do not fit ``log_probs`` (always, also when traced:
+        "fuse: log_probs must be [..., M, K] (at least 2-D), got shape (9,)"); in the
+        checking mode (``jaxintent.checks``) also for NaN or +inf in an available row,
+        rows that look like probabilities rather than log-probabilities, and NaN,
+        infinite or negative weights.
+
     >>> import jax.numpy as jnp
     >>> p = jnp.log(jnp.array([[0.6, 0.4], [0.6, 0.4]]))
-    >>> jnp.exp(fuse(p)).round(3)
-    Array([0.692, 0.308], dtype=float32)
+    >>> [round(float(x), 3) for x in jnp.exp(fuse(p))]
+    [0.692, 0.308]
     """
+    check_fuse_shapes("fuse", log_probs, mask, weights, log_prior)
+    run_check(functools.partial(check_fuse_values, "fuse"), log_probs, mask, weights)
+    return _pool(log_probs, mask, weights, log_prior)
+
+
+def _pool(log_probs, mask=None, weights=None, log_prior=None):
+    """``fuse`` without its checks, for callers that have checked (or built) the inputs."""
     logits = jnp.sum(_contributions(log_probs, mask, weights), axis=-2)
     if log_prior is not None:
         logits = logits + _lift(log_prior, logits.ndim)
     return jax.nn.log_softmax(logits, axis=-1)
+
+
+def check_fuse_shapes(fn: str, log_probs, mask=None, weights=None, log_prior=None, *,
+                      batch: bool = False, names=("log_probs", "mask")) -> None:
+    """Checks the shapes of fusion arguments against ``log_probs`` [..., M, K].
+
+    Python on ``.shape`` only: free at trace time, so it runs on traced arrays too.
+
+    Args:
+      fn: the public function, which starts each message ("fuse: ...").
+      log_probs, mask, weights, log_prior: as for ``fuse`` (``None``: not given).
+      batch: ``log_probs`` must be exactly [N, M, K] (``fuse_subsets``), not [..., M, K].
+      names: what ``log_probs`` and ``mask`` are called in the caller's signature.
+
+    Raises:
+      ValueError: naming the argument, the expected shape and the shape it has.
+    """
+    lp_name, mask_name = names
+    shape = tuple(np.shape(log_probs))
+    if not batch and len(shape) < 2:
+        raise ValueError(f"{fn}: {lp_name} must be [..., M, K] (at least 2-D), got shape "
+                         f"{shape}")
+    if batch and len(shape) != 3:
+        raise ValueError(f"{fn}: {lp_name} must be [N, M, K] (3-D), got shape {shape}")
+    lead, (m, k) = shape[:-2], shape[-2:]
+    if m < 1 or k < 1:
+        raise ValueError(f"{fn}: {lp_name} must have M ≥ 1 modalities and K ≥ 1 intentions, "
+                         f"got shape {shape}")
+    for name, x, size, axis in ((mask_name, mask, m, "M"), ("weights", weights, m, "M"),
+                                ("log_prior", log_prior, k, "K")):
+        if x is None:
+            continue
+        got = tuple(np.shape(x))
+        what = "modalities" if axis == "M" else "intentions"
+        if not got:
+            raise ValueError(f"{fn}: {name} must be [..., {axis}] with {axis} = {size}, got "
+                             f"shape ()")
+        if len(got) > len(shape) - 1:
+            raise ValueError(f"{fn}: {name} must be [..., {axis}] with at most "
+                             f"{len(shape) - 1} axes, one less than {lp_name} {shape}, got "
+                             f"shape {got}")
+        if got[-1] != size:
+            raise ValueError(f"{fn}: {name} has {axis} = {got[-1]} {what}, {lp_name} has "
+                             f"{axis} = {size} ({name} shape {got}, {lp_name} shape {shape})")
+        try:
+            np.broadcast_shapes(got[:-1], lead)
+        except ValueError:
+            raise ValueError(f"{fn}: {name} must be [..., {axis}] with leading axes that "
+                             f"broadcast against {lp_name}' leading axes {lead}, got shape {got}"
+                             ) from None
+
+
+def check_fuse_values(fn: str, log_probs, mask=None, weights=None, *,
+                      name: str = "log_probs") -> None:
+    """The checking mode's host check of fusion inputs (numpy arrays; see ``fuse``)."""
+    rows = None if mask is None else np.asarray(mask, bool)
+    check_log_probs(log_probs, rows, name=f"{fn}: {name}")
+    if weights is not None:
+        validate_weights(weights, np.shape(log_probs)[-2], name=fn)
 
 
 def _contributions(log_probs, mask, weights):
@@ -111,7 +186,6 @@ def _subset_mask_array(num_modalities: int) -> np.ndarray:
 IMPLEMENTATIONS = ("contraction", "sums", "intention_major")
 
 
-@functools.partial(jax.jit, static_argnames="implementation")
 def fuse_subsets(log_probs: jax.Array, mask: jax.Array | None = None,
                  weights: jax.Array | None = None, *,
                  implementation: str | None = None) -> jax.Array:
@@ -137,7 +211,21 @@ def fuse_subsets(log_probs: jax.Array, mask: jax.Array | None = None,
 
     Returns:
       [S, N, K] fused log-probabilities, S = 2^M − 1, subsets in ``subset_masks`` order.
+
+    Raises:
+      ValueError: as ``fuse`` ("fuse_subsets: mask has M = 4 modalities, log_probs has
+        M = 3 ..."), and for an unknown ``implementation``.
     """
+    if implementation is not None and implementation not in IMPLEMENTATIONS:
+        raise ValueError(f"implementation must be one of {IMPLEMENTATIONS} or None, got "
+                         f"{implementation!r}")
+    check_fuse_shapes("fuse_subsets", log_probs, mask, weights, batch=True)
+    run_check(functools.partial(check_fuse_values, "fuse_subsets"), log_probs, mask, weights)
+    return _fuse_subsets(log_probs, mask, weights, implementation=implementation)
+
+
+@functools.partial(jax.jit, static_argnames="implementation")
+def _fuse_subsets(log_probs, mask, weights, *, implementation):
     masks = _subset_mask_array(log_probs.shape[-2])
     contribution = _contributions(log_probs, mask, weights)
 
@@ -161,7 +249,4 @@ def fuse_subsets(log_probs: jax.Array, mask: jax.Array | None = None,
         # Chosen when tracing, for the default backend (lax.platform_dependent would keep
         # XLA from fusing the contributions into either branch).
         implementation = "contraction" if jax.default_backend() == "cpu" else "sums"
-    if implementation not in chosen:
-        raise ValueError(f"implementation must be one of {IMPLEMENTATIONS} or None, got "
-                         f"{implementation!r}")
     return chosen[implementation](contribution)

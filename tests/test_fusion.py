@@ -1,5 +1,8 @@
 """Fusion against a float64 numpy reference, and the algebra of the opinion pool."""
 
+import doctest
+import re
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -9,6 +12,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 import jaxintent as ji
+from jaxintent import fusion, validation
 from tests.helpers import assert_close, count_traces
 
 K = 9
@@ -171,10 +175,13 @@ def test_fuse_subsets_matches_fuse_per_subset_and_does_not_retrace():
     assert out.shape == (15, 32, K)
     for s, m in enumerate(masks):
         assert_close(out[s], reference_fuse(lp, np.asarray(avail) & m), rtol=1e-5, atol=2e-5)
-    with count_traces("fuse_subsets") as traced:
+    with count_traces("_fuse_subsets") as traced:
         ji.fuse_subsets(lp + 0.0, avail)
         ji.fuse_subsets(jnp.asarray(random_log_probs(rng, (32, 4, K)), jnp.float32), avail)
     assert traced == []
+    with count_traces("_fuse_subsets") as new_shape:  # the name counted is the jitted one
+        ji.fuse_subsets(lp[:31], avail[:31])
+    assert new_shape == ["_fuse_subsets"]
 
 
 def test_masked_nan_rows_do_not_poison_values_or_weight_gradients():
@@ -200,3 +207,107 @@ def test_fuse_subsets_implementations_agree(implementation):
                      rtol=1e-5, atol=2e-5)
     with pytest.raises(ValueError, match="implementation"):
         ji.fuse_subsets(lp, implementation="magic")
+
+
+# --- the API fails loudly: shapes always, values in the checking mode ----------------
+
+Z = np.zeros
+
+
+@pytest.mark.parametrize(("call", "message"), [
+    (lambda: ji.fuse(Z(9)), "fuse: log_probs must be [..., M, K] (at least 2-D), got shape (9,)"),
+    (lambda: ji.fuse(Z((3, 9)), Z(4, bool)),
+     "fuse: mask has M = 4 modalities, log_probs has M = 3 (mask shape (4,), log_probs shape "
+     "(3, 9))"),
+    (lambda: ji.fuse(Z((5, 3, 9)), Z((4, 3), bool)),
+     "fuse: mask must be [..., M] with leading axes that broadcast against log_probs' leading "
+     "axes (5,), got shape (4, 3)"),
+    (lambda: ji.fuse(Z((3, 9)), Z((5, 3), bool)),
+     "fuse: mask must be [..., M] with at most 1 axes, one less than log_probs (3, 9), got "
+     "shape (5, 3)"),
+    (lambda: ji.fuse(Z((3, 9)), weights=Z(2)),
+     "fuse: weights has M = 2 modalities, log_probs has M = 3"),
+    (lambda: ji.fuse(Z((3, 9)), log_prior=Z(3)),
+     "fuse: log_prior has K = 3 intentions, log_probs has K = 9"),
+    (lambda: ji.fuse_subsets(Z((5, 3, 9)), Z((5, 4), bool)),
+     "fuse_subsets: mask has M = 4 modalities, log_probs has M = 3 (mask shape (5, 4), "
+     "log_probs shape (5, 3, 9))"),
+    (lambda: ji.fuse_subsets(Z((3, 9))),
+     "fuse_subsets: log_probs must be [N, M, K] (3-D), got shape (3, 9)"),
+    (lambda: ji.fuse_subsets(Z((5, 0, 9))),
+     "fuse_subsets: log_probs must have M ≥ 1 modalities and K ≥ 1 intentions, got shape "
+     "(5, 0, 9)"),
+])
+def test_shapes_that_do_not_fit_are_named(call, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        call()
+
+
+def test_shapes_are_checked_when_traced_too():
+    with pytest.raises(ValueError, match=re.escape("fuse: log_probs must be [..., M, K]")):
+        jax.jit(ji.fuse)(jnp.zeros(9))
+    with pytest.raises(ValueError, match=re.escape("fuse_subsets: mask has M = 4 modalities")):
+        jax.jit(ji.fuse_subsets)(jnp.zeros((5, 3, 9)), jnp.zeros((5, 4), bool))
+
+
+PROBABILITIES = np.array([[0.6, 0.4], [0.5, 0.5]], np.float32)
+LOOK_LIKE = ("fuse: log_probs look like probabilities, not log-probabilities: row 0 has "
+             "entries in [0, 1] summing to 1 (their exponentials sum to 3.314); pass "
+             "jnp.log(probabilities)")
+
+
+def test_the_checking_mode_refuses_probabilities_nan_and_bad_weights():
+    p = jnp.asarray(PROBABILITIES)
+    assert not validation.checks_enabled()
+    ji.fuse(p)   # off: wrong in silence, as before (nothing checked, nothing staged)
+    with ji.checks():
+        assert validation.checks_enabled()
+        with pytest.raises(ValueError, match=re.escape(LOOK_LIKE)):
+            ji.fuse(p)
+        with pytest.raises(ValueError, match=re.escape("fuse_subsets: log_probs look like")):
+            ji.fuse_subsets(p[None])
+        lp = jnp.log(p)
+        ji.fuse(lp)
+        ji.fuse(lp - 3.0)  # unnormalised log-probabilities are fine
+        ji.fuse(lp.at[1, 0].set(jnp.nan), jnp.asarray([True, False]))  # masked: anything
+        ji.fuse(p, jnp.asarray([False, False]))
+        with pytest.raises(ValueError, match=re.escape("fuse: log_probs: NaN at (1, 0) in an "
+                                                       "available row")):
+            ji.fuse(lp.at[1, 0].set(jnp.nan), jnp.asarray([True, True]))
+        with pytest.raises(ValueError, match=re.escape("fuse: log_probs: +inf at (0, 1)")):
+            ji.fuse(lp.at[0, 1].set(jnp.inf))
+        with pytest.raises(ValueError, match=re.escape("fuse: weights must be finite and ≥ 0; "
+                                                       "-1 at 1")):
+            ji.fuse(lp, weights=jnp.asarray([1.0, -1.0]))
+        with ji.checks(False):
+            ji.fuse(p)
+        assert validation.checks_enabled()
+    assert not validation.checks_enabled()
+    ji.checks(True)   # a switch as well as a context manager
+    try:
+        assert validation.checks_enabled()
+    finally:
+        ji.checks(False)
+
+
+def test_the_checking_mode_works_inside_jit_and_stages_nothing_when_off():
+    p = jnp.asarray(PROBABILITIES)
+    off = jax.make_jaxpr(lambda x: ji.fuse(x))(p)
+    assert "debug_callback" not in str(off)
+    with ji.checks():
+        assert "debug_callback" in str(jax.make_jaxpr(lambda x: ji.fuse(x))(p))
+        with pytest.raises(jax.errors.JaxRuntimeError, match=re.escape(LOOK_LIKE)):
+            jax.block_until_ready(jax.jit(lambda x: ji.fuse(x))(p))
+        with pytest.raises(jax.errors.JaxRuntimeError, match="fuse_subsets: log_probs look"):
+            jax.block_until_ready(jax.jit(lambda x: ji.fuse_subsets(x))(p[None]))
+        lp = jnp.log(p)
+        assert_close(jax.jit(lambda x: ji.fuse(x))(lp), ji.fuse(lp))
+
+
+def test_docstring_examples():
+    assert doctest.testmod(fusion).failed == 0
+    finder = doctest.DocTestFinder()
+    runner = doctest.DocTestRunner()
+    for test in finder.find(validation.checks, "checks"):
+        runner.run(test)
+    assert runner.failures == 0

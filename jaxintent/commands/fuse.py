@@ -9,6 +9,7 @@ import sys
 
 import numpy as np
 
+from jaxintent.commands import _distribution
 from jaxintent.data import tables
 from jaxintent.data.outputs import OutputNames
 
@@ -19,7 +20,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
                           + _plain(tables.__doc__.split("\n\n", 1)[1]))
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.add_argument("file", help="a .csv or .json file: one row per modality, one column "
-                        "per intention")
+                        "per intention (or a CSV of classifier outputs, with --episode)")
+    parser.add_argument("--episode", default=None, metavar="ID",
+                        help="the episode to fuse from a CSV of classifier outputs (one row "
+                        "per episode and modality, as jaxintent evaluate reads)")
     parser.add_argument("--log", action="store_true",
                         help="the file holds log-probabilities, not probabilities")
     parser.add_argument("--weights", default=None, metavar="M=W,...",
@@ -40,12 +44,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import jax.numpy as jnp
 
-    from jaxintent import metrics
     from jaxintent.fusion import fuse
     from jaxintent.validation import validate_weights
 
     try:
-        modalities, intentions, values = tables.read_distribution_table(args.file, log=args.log)
+        modalities, intentions, values = tables.read_distribution_table(
+            args.file, log=args.log, episode=args.episode)
         weights = parse_weights(args.weights, modalities)
         if weights is not None:
             validate_weights(weights, len(modalities), name="--weights")
@@ -63,31 +67,20 @@ def run(args: argparse.Namespace) -> int:
                       else dict(zip(modalities, weights.tolist(), strict=True))}
         else:
             fused, fusion = _fuse_learned(args.params, modalities, intentions, log_probs,
-                                          args.quality)
+                                          args.quality, table=args.file)
     except ValueError as e:
         print(f"jaxintent fuse: {e}", file=sys.stderr)
         return 1
-    p = np.asarray(jnp.exp(fused), dtype=float)
-    result = {
-        "modalities": list(modalities),
-        "fusion": fusion,
-        "fused": dict(zip(intentions, p.round(6).tolist(), strict=True)),
-        "most_probable": intentions[int(np.argmax(p))],
-        "entropy_nats": float(metrics.entropy(fused)),
-        "score_difference": float(metrics.score_difference(fused)),
-    }
+    result = {"modalities": list(modalities), "fusion": fusion,
+              **_distribution.summarise(intentions, fused, key="fused")}
     if args.json:
         print(json.dumps(result, indent=2))
         return 0
-    print(f"fused {len(modalities)} modalities: {', '.join(modalities)}")
+    print(f"fused {len(modalities)} modalit{'y' if len(modalities) == 1 else 'ies'}: "
+          f"{', '.join(modalities)}")
     if fusion["method"] != "iop":
         print(_describe(fusion))
-    width = max(len(i) for i in intentions)
-    for name, prob in sorted(result["fused"].items(), key=lambda kv: -kv[1]):
-        print(f"  {name:<{width}}  {prob:8.4f}  {'#' * round(40 * prob)}")
-    print(f"most probable:    {result['most_probable']}")
-    print(f"entropy:          {result['entropy_nats']:.4f} nats (max {np.log(len(p)):.4f})")
-    print(f"score difference: {result['score_difference']:.4f}")
+    print("\n".join(_distribution.lines(result, key="fused")))
     return 0
 
 
@@ -110,15 +103,19 @@ def _describe(fusion: dict) -> str:
         line += f": weights {named}"
     if fusion["left_out"]:
         line += f"; not in the file, so left out: {', '.join(fusion['left_out'])}"
+    if fusion.get("quality"):
+        line += "; quality " + ", ".join(f"{m}.{s}={v:g}" for m, signals in
+                                         fusion["quality"].items() for s, v in signals.items())
     return line
 
 
 def _fuse_learned(path: str, modalities, intentions, log_probs: np.ndarray,
-                  quality: str | None = None):
+                  quality: str | None = None, *, table: str = "the table"):
     """Fuses the table with a parameter file of ``jaxintent reliability fit``: the table's
     rows go to their modalities' places, modalities the table lacks are masked; a model
     that reads quality signals takes each modality's signals from ``quality``
-    (``--quality``).
+    (``--quality``; signals of modalities the table lacks are not needed, and unused).
+    ``table`` names the table's file in messages.
 
     Returns:
       ``(fused, fusion)``: [K] fused log-probabilities and what was applied (method, the
@@ -135,11 +132,15 @@ def _fuse_learned(path: str, modalities, intentions, log_probs: np.ndarray,
     known = list(loaded.names.modalities)
     unknown = [m for m in modalities if m not in known]
     if unknown:
-        raise ValueError(f"--params {path}: the parameters know modalities {known}, not "
-                         f"{unknown}")
+        raise ValueError(f"{table} has rows for modalities that the parameters of --params "
+                         f"{path} do not know: {unknown} (the table's modalities: "
+                         f"{list(modalities)}; the parameters': {known})")
     if sorted(loaded.names.intentions) != sorted(intentions):
-        raise ValueError(f"--params {path}: the parameters are over the intentions "
-                         f"{list(loaded.names.intentions)}, the table over {list(intentions)}")
+        theirs = list(loaded.names.intentions)
+        raise ValueError(f"{table} and --params {path} disagree on the intentions: the table "
+                         f"has {len(intentions)}, {list(intentions)}; the parameters "
+                         f"{len(theirs)}, {theirs} (fuse with parameters fitted on outputs "
+                         "over the table's intentions)")
     fusion = reliability.load(path, OutputNames(tuple(known), tuple(intentions)))
     full = np.zeros((len(known), len(intentions)), np.float32)
     mask = np.zeros(len(known), bool)
@@ -149,25 +150,34 @@ def _fuse_learned(path: str, modalities, intentions, log_probs: np.ndarray,
     if fusion.model.needs_quality:
         names = dict(zip(known, map(list, fusion.names.quality), strict=True))
         width = max(map(len, names.values()), default=0)
-        signals = parse_quality(quality, modalities, names, width)
+        signals, used = parse_quality(quality, modalities, names, width)
         signals = jnp.asarray(signals[[modalities.index(m) if m in modalities else 0
                                        for m in known]])
     elif quality is not None:
         raise ValueError(f"--quality: the {fusion.name!r} model of --params {path} reads no "
                          "quality signals")
+    else:
+        used = {}
     weights = fusion.weights(signals)
     applied = {"method": fusion.name, "description": fusion.model.description,
                "params": str(path),
                "weights": None if weights is None else
                {m: float(np.asarray(weights)[known.index(m)]) for m in modalities},
                "left_out": [m for m in known if m not in modalities]}
+    if fusion.model.needs_quality:
+        applied["quality"] = used
     return fusion.fuse(jnp.asarray(full), jnp.asarray(mask), signals), applied
 
 
 def parse_quality(text: str | None, modalities, names: dict[str, list[str]], width: int
-                  ) -> np.ndarray:
-    """``--quality speech.snr_db=3,...`` as [M, Q] signals in the file's column order
-    (``names``: modality → its signals); every signal of the table's modalities needed."""
+                  ) -> tuple[np.ndarray, dict[str, dict[str, float]]]:
+    """``--quality speech.snr_db=3,...`` as [M, Q] signals of the table's modalities in the
+    file's column order (``names``: each modality of the parameters → its signals).
+
+    Every signal of the table's modalities is needed; those of modalities the parameters
+    know but the table lacks are accepted and unused (the modality is left out). Returns
+    the signals and the values used, modality → signal → value.
+    """
     if text is None:
         raise ValueError("--params holds a context-conditioned pool, whose weights come "
                          "from quality signals: pass them with --quality, e.g. "
@@ -176,20 +186,23 @@ def parse_quality(text: str | None, modalities, names: dict[str, list[str]], wid
     for item in text.split(","):
         key, sep, value = item.partition("=")
         modality, dot, signal = key.strip().partition(".")
-        if not sep or not dot or modality not in modalities or signal not in names.get(
-                modality, []):
+        if not sep or not dot or signal not in names.get(modality, []):
             raise ValueError(f"--quality: {item!r} must be MODALITY.SIGNAL=VALUE with a "
                              f"signal the parameters know: {names}")
         try:
-            out[modalities.index(modality), names[modality].index(signal)] = float(value)
+            number = float(value)
         except ValueError:
             raise ValueError(f"--quality: {item!r}: {value!r} is not a number") from None
+        if modality in modalities:
+            out[modalities.index(modality), names[modality].index(signal)] = number
     for i, m in enumerate(modalities):
         missing = [s for c, s in enumerate(names.get(m, [])) if not np.isfinite(out[i, c])]
         if missing:
             named = ", ".join(f"{m}.{s}" for s in missing)
             raise ValueError(f"--quality: no finite value for {named}")
-    return np.nan_to_num(out, nan=0.0).astype(np.float32)
+    used = {m: {s: float(out[i, c]) for c, s in enumerate(names.get(m, []))}
+            for i, m in enumerate(modalities) if names.get(m)}
+    return np.nan_to_num(out, nan=0.0).astype(np.float32), used
 
 
 def parse_weights(text: str | None, modalities: tuple[str, ...]) -> np.ndarray | None:

@@ -25,10 +25,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     fit = actions.add_parser("fit", help="fit reliability parameters and write them as JSON",
                              description="Fit on a saved set of classifier outputs (.npz: "
                              "log_probs [N, M, K], mask [N, M], labels, modalities, "
-                             "intentions; see jaxintent.data.outputs) and write the "
-                             "parameters, named by modality and intention, as JSON. Load "
-                             "them in Python with jaxintent.reliability.load.")
-    fit.add_argument("outputs", help="classifier outputs of the calibration split (.npz)")
+                             "intentions; see jaxintent.data.outputs; or a .csv of your own "
+                             "classifiers' probabilities, one row per episode and modality, "
+                             "see docs/own-classifiers.md) and write the parameters, named "
+                             "by modality and intention, as JSON. Load them in Python with "
+                             "jaxintent.reliability.load.")
+    fit.add_argument("outputs", help="classifier outputs of the calibration split (.npz or "
+                     ".csv)")
     methods = registry.learned()
     fit.add_argument("--method", choices=methods, default="weighted",
                      help="; ".join(f"{registry.get(m).name}: {registry.get(m).description}"

@@ -28,10 +28,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     train.add_argument("--quiet", action="store_true", help="no progress display")
     predict = sub.add_parser("predict", help="print the intention distribution of a sentence",
                              description="Prints the intention distribution of a command "
-                             "sentence (16 kHz mono 16-bit PCM WAV).")
+                             "sentence (16 kHz mono 16-bit PCM WAV) as `jaxintent fuse` "
+                             "prints a fused one: each intention's probability, the most "
+                             "probable intention (or the tie), entropy and score "
+                             "difference.")
     predict.add_argument("wav", type=Path, metavar="FILE.wav")
     predict.add_argument("--model", type=Path, default=DEFAULT_MODEL,
                          help=f"checkpoint from 'speech train' (default: {DEFAULT_MODEL})")
+    predict.add_argument("--json", action="store_true", help="print the result as JSON")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -80,13 +84,19 @@ def _train(args) -> int:
 
 
 def _predict(args) -> int:
-    import numpy as np
+    """The sentence's intention distribution, printed as ``jaxintent fuse`` prints one."""
+    import json
 
     from jaxintent import data, speech
+    from jaxintent.commands import _distribution
 
     model = speech.load(args.model)
-    log_p = np.asarray(speech.predict_log_proba(model, data.read_wav(args.wav)))
-    width = max(map(len, model.intentions))
-    for i in np.argsort(-log_p):
-        print(f"{model.intentions[i]:<{width}}  {np.exp(log_p[i]):.3f}")
+    log_p = speech.predict_log_proba(model, data.read_wav(args.wav))
+    result = {"file": str(args.wav), "model": str(args.model),
+              **_distribution.summarise(model.intentions, log_p)}
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    print(f"{args.wav}: intentions by the {model.name} keyword spotter of {args.model}")
+    print("\n".join(_distribution.lines(result)))
     return 0

@@ -31,6 +31,20 @@ field                 dtype      contents
 
 Labels are stored as names, so a file survives a reordering of the scenario's intentions.
 
+The same outputs may be a ``.csv`` file instead, one row per episode and modality, as a
+spreadsheet of your own classifiers' probabilities holds them (``save_outputs`` and
+``load_outputs`` choose the form by the suffix; ``docs/own-classifiers.md``)::
+
+    episode,modality,label,board,tomato,potato
+    e1,speech,tomato,0.2,0.5,0.3
+    e1,gesture,tomato,0.1,0.8,0.1
+    e2,speech,board,0.7,0.2,0.1
+
+``episode``, ``modality`` and ``label`` (the episode's true intention) in any order, then
+one column per intention holding probabilities; a modality that was not available in an
+episode has no row, or a row with empty intention cells. A column ``MODALITY.SIGNAL``
+(e.g. ``speech.snr_db``) holds a quality signal, filled on that modality's rows.
+
 >>> import numpy as np
 >>> outputs = ClassifierOutputs(
 ...     log_probs=np.log(np.full((2, 1, 3), 1 / 3)), mask=np.ones((2, 1), bool),
@@ -47,6 +61,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from jaxintent.data import _outputs_csv
 from jaxintent.data._npz import read_npz, write_npz
 from jaxintent.validation import validate_distribution, validate_labels
 
@@ -257,11 +272,30 @@ def check_quality_signals(quality, names, shape: tuple[int, int], mask: np.ndarr
 
 
 def save_outputs(outputs: ClassifierOutputs, path: str | Path) -> Path:
-    """Writes ``outputs`` as an ``.npz`` in the format above (the same outputs give the
-    same bytes); returns the path. Outputs with several leading axes are written flat
-    (``outputs.reshape(-1)``)."""
+    """Writes ``outputs`` in the format above (the same outputs give the same bytes);
+    returns the path. Outputs with several leading axes are written flat
+    (``outputs.reshape(-1)``).
+
+    A path ending in ``.csv`` gets the CSV form (probabilities with every digit of their
+    float, episodes named 0, 1, …; reading it back gives the same float32 outputs), any
+    other an ``.npz``.
+
+    >>> import tempfile
+    >>> outputs = ClassifierOutputs(np.log([[[0.25, 0.75]]]), np.ones((1, 1), bool), [1],
+    ...                             ("speech",), ("cup", "plate"))
+    >>> path = save_outputs(outputs, Path(tempfile.mkdtemp()) / "mine.csv")
+    >>> print(path.read_text(), end="")
+    episode,modality,label,cup,plate
+    0,speech,plate,0.25,0.75
+    """
     path = Path(path)
     outputs = outputs.reshape(-1)
+    if path.suffix.lower() == ".csv":
+        _outputs_csv.write(path, log_probs=outputs.log_probs, mask=outputs.mask,
+                           labels=outputs.labels, modalities=outputs.modalities,
+                           intentions=outputs.intentions, quality=outputs.quality,
+                           quality_names=outputs.quality_names)
+        return path
     arrays = {"format": np.asarray(FORMAT), "format_version": np.int64(FORMAT_VERSION),
               "log_probs": outputs.log_probs, "mask": outputs.mask,
               "labels": np.asarray(outputs.intentions, dtype=str)[outputs.labels],
@@ -278,17 +312,20 @@ def save_outputs(outputs: ClassifierOutputs, path: str | Path) -> Path:
 
 
 def load_outputs(path: str | Path) -> ClassifierOutputs:
-    """Reads and validates classifier outputs written by ``save_outputs`` (or by you).
+    """Reads and validates classifier outputs written by ``save_outputs`` (or by you): an
+    ``.npz``, or the CSV form when the name ends in ``.csv``.
 
     Raises:
       ValueError: naming the file, the key at fault and, for a bad value, its index (a
         missing key, wrong dtype or shape, an unknown intention name, a row that is not a
-        distribution); a file that is not an ``.npz`` archive, or holds pickled objects,
-        is refused without being unpickled.
+        distribution); in a CSV file the line and column. A file that is not an ``.npz``
+        archive, or holds pickled objects, is refused without being unpickled.
     """
     path = Path(path)
     if not path.is_file() and not path.is_dir():
         raise ValueError(f"{path}: no such file")
+    if path.suffix.lower() == ".csv" and path.is_file():
+        return _from_csv(path)
     arrays = read_npz(path, what="classifier-outputs file")
     fields = {f: arrays[f] for f in FIELDS if f in arrays}
     missing = [f for f in FIELDS if f not in fields]
@@ -328,6 +365,15 @@ def load_outputs(path: str | Path) -> ClassifierOutputs:
         # The constructor names its fields, which are the file's keys of the same names.
         message = str(e).removeprefix("ClassifierOutputs: ")
         raise ValueError(f"{path}: {message.replace('field ', 'key ', 1)}") from None
+
+
+def _from_csv(path: Path) -> ClassifierOutputs:
+    table = _outputs_csv.read(path)
+    with np.errstate(divide="ignore"):
+        log_probs = np.where(table.mask[..., None], np.log(table.probs), 0.0)
+    return ClassifierOutputs(log_probs.astype(np.float32), table.mask, table.labels,
+                             table.modalities, table.intentions, table.quality,
+                             table.quality_names)
 
 
 def _quality_fields(path: Path, arrays) -> tuple[np.ndarray, tuple[tuple[str, ...], ...]]:

@@ -16,6 +16,10 @@ JSON (an object of modality → object of intention → value)::
 
 Values are probabilities (or log-probabilities when the caller says so); every modality
 must name the same intentions.
+
+A CSV of classifier outputs, one row per episode and modality (its header names
+``episode``, ``modality`` and ``label``; see ``jaxintent.data.outputs``), holds one such
+table per episode: name the episode to fuse (``--episode``); its label is not read.
 """
 
 from __future__ import annotations
@@ -26,17 +30,21 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxintent.data import _outputs_csv
 from jaxintent.data._json import read_json
 from jaxintent.validation import first_problem
 
 
-def read_distribution_table(path: str | Path, *, log: bool = False
+def read_distribution_table(path: str | Path, *, log: bool = False,
+                            episode: str | None = None
                             ) -> tuple[tuple[str, ...], tuple[str, ...], np.ndarray]:
     """Reads and validates a modality × intention table.
 
     Args:
       path: a ``.csv`` or ``.json`` file in the format above.
       log: whether the values are log-probabilities.
+      episode: the episode to read from a CSV of classifier outputs (its available
+        modalities' rows); ``None`` where the file holds one episode, or a plain table.
 
     Returns:
       ``(modalities, intentions, values)`` with values [M, K] as given (probabilities or
@@ -53,6 +61,11 @@ def read_distribution_table(path: str | Path, *, log: bool = False
     if not path.is_file():
         raise ValueError(f"{path}: no such file")
     suffix = path.suffix.lower()
+    if suffix == ".csv" and _outputs_csv.is_outputs_csv(path):
+        return _read_episode(path, episode, log)
+    if episode is not None:
+        raise ValueError(f"{path}: an episode is named ({episode!r}), but the file is one "
+                         "table, not a CSV of classifier outputs with an 'episode' column")
     if suffix == ".csv":
         rows = _read_csv(path)
     elif suffix == ".json":
@@ -83,6 +96,31 @@ def read_distribution_table(path: str | Path, *, log: bool = False
             at += f", column {intentions[problem.index[1]]!r}"
         raise ValueError(f"{path}: {problem.text(at)}")
     return modalities, intentions, values
+
+
+def _read_episode(path: Path, episode: str | None, log: bool
+                  ) -> tuple[tuple[str, ...], tuple[str, ...], np.ndarray]:
+    """One episode's available rows of a CSV of classifier outputs."""
+    if log:
+        raise ValueError(f"{path}: a CSV of classifier outputs holds probabilities, not "
+                         "log-probabilities")
+    table = _outputs_csv.read(path)
+    if episode is None:
+        if len(table.episodes) > 1:
+            named = ", ".join(map(repr, table.episodes[:5]))
+            more = ", ..." if len(table.episodes) > 5 else ""
+            raise ValueError(f"{path}: holds {len(table.episodes)} episodes ({named}{more}); "
+                             "name the one to fuse (jaxintent fuse --episode)")
+        episode = table.episodes[0]
+    if episode not in table.episodes:
+        raise ValueError(f"{path}: no episode {episode!r} in the file's "
+                         f"{len(table.episodes)} episodes")
+    e = table.episodes.index(episode)
+    available = np.flatnonzero(table.mask[e])
+    if not len(available):
+        raise ValueError(f"{path}: episode {episode!r} has no modality with probabilities")
+    return (tuple(table.modalities[j] for j in available), table.intentions,
+            table.probs[e, available])
 
 
 def _number(v, path: Path, modality: str, intention: str) -> float:

@@ -2,8 +2,9 @@
 
 A robot should not wait for the end of a reach to form a belief. Each modality's
 ``predict_prefix`` turns what it has observed so far into a distribution; each such
-prediction is an ``Event`` (time, modality, log-probabilities, available). The ``State``
-keeps one current belief per modality, and the posterior is the Independent Opinion Pool
+prediction is an ``Event`` (time, modality, log-probabilities, available; the modality
+by index or, with ``Event.of(..., modalities=names)``, by name). The ``State`` keeps
+one current belief per modality, and the posterior is the Independent Opinion Pool
 (``jaxintent.fuse``) of the beliefs available so far:
 
     p_t(y) ∝ p(y) Π_{m available by t} p_m(y | x_m[≤ t])^{w_m}.
@@ -28,7 +29,9 @@ events), and
 (``replay_grid``: both, and the posterior after each cut). Any fusion model of
 :mod:`jaxintent.reliability` that reads no quality signals (a ``reliability.Fusion``,
 e.g. from ``reliability.load``) is one argument, ``fusion=``, of ``posterior``, ``step``
-and the replays; ``None`` is the IOP.
+and the replays; ``None`` is the IOP. Shapes and concrete modality indices are checked
+always; values (a traced index, NaN, probabilities passed as log-probabilities) in the
+checking mode, ``jaxintent.checks``.
 
 >>> import jax.numpy as jnp
 >>> import jaxintent as ji

@@ -13,7 +13,7 @@ from jaxintent.modality import UNAVAILABLE
 from jaxintent.online._checks import validate_events, validate_fusion
 from jaxintent.online._state import TIME_DTYPE, Event, _posterior, _update, init
 from jaxintent.reliability import Fusion
-from jaxintent.validation import first_index, index_text
+from jaxintent.validation import call_unchecked, first_index, index_text
 
 
 class Replay(NamedTuple):
@@ -85,7 +85,7 @@ def replay(events: Event, num_modalities: int, *, fusion: Fusion | None = None) 
            [0.25, 0.75]], dtype=float32)
     """
     events = _prepared(events, num_modalities, fusion, batched=False)
-    return _replay(events, fusion, num_modalities=num_modalities)
+    return call_unchecked(_replay, events, fusion, num_modalities=num_modalities)
 
 
 def replay_batch(events: Event, num_modalities: int, *, fusion: Fusion | None = None
@@ -100,7 +100,7 @@ def replay_batch(events: Event, num_modalities: int, *, fusion: Fusion | None = 
       ``Replay(times [E, T], log_probs [E, T, K], available [E, T, M])``.
     """
     events = _prepared(events, num_modalities, fusion, batched=True)
-    return _replay_batch(events, fusion, num_modalities=num_modalities)
+    return call_unchecked(_replay_batch, events, fusion, num_modalities=num_modalities)
 
 
 def replay_grid(times, log_probs, available, *, fusion: Fusion | None = None) -> np.ndarray:

@@ -3,11 +3,13 @@
 import json
 import re
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxintent import cli
-from jaxintent.fusion import fuse
+from jaxintent import cli, intervals, metrics
+from jaxintent.commands import evaluate
+from jaxintent.fusion import fuse, fuse_subsets
 
 
 def run(capsys, *argv):
@@ -53,6 +55,66 @@ def test_fuse_human_readable_output_and_weights(tmp_path, capsys):
                                                      "potato": 0.3}, abs=1e-5)
 
 
+def test_fuse_json_prints_every_digit_so_the_floor_is_not_zero(tmp_path, capsys):
+    code, out, _ = run(capsys, "fuse", write(tmp_path, "d.csv", "modality,a,b\nspeech,1,0\n"),
+                       "--json")
+    fused = json.loads(out)["fused"]
+    assert fused == {"a": 0.99999994, "b": 1.0000002e-07}  # the float32 values, in full
+    expected = np.exp(np.asarray(fuse(np.log(np.float32([[1.0, 1e-7]])))))
+    assert np.float32(list(fused.values())).tolist() == expected.tolist()
+
+
+@pytest.mark.parametrize("text, top", [
+    ("modality,a,b\nspeech,1,0\ngaze,0,1\n", ["a", "b"]),   # total conflict: uniform
+    ("modality,a,b,c\nspeech,0.4,0.4,0.2\n", ["a", "b"]),
+    ("modality,a,b,c\nspeech,0.2,0.4,0.4\ngaze,0.4,0.3,0.3\n", ["b", "c"]),
+    ("modality,a,b,c\nspeech,0.33,0.34,0.33\n", ["b"]),       # close is not a tie
+])
+def test_fuse_reports_a_tie_for_the_most_probable_intention(tmp_path, capsys, text, top):
+    path = write(tmp_path, "d.csv", text)
+    result = json.loads(run(capsys, "fuse", path, "--json")[1])
+    assert result["top"] == top
+    assert result["most_probable"] == (top[0] if len(top) == 1 else None)
+    out = run(capsys, "fuse", path)[1]
+    line = (f"most probable:    {top[0]}" if len(top) == 1 else
+            f"no single most probable intention: tie between {', '.join(top)}")
+    assert line in out.splitlines() and ("most probable:" in out) == (len(top) == 1)
+
+
+def test_speech_predict_prints_like_fuse_and_as_json(tmp_path, capsys, monkeypatch):
+    """The classifier is replaced (training one takes minutes): what is tested is what the
+    command does with its distribution."""
+    from jaxintent import data, speech
+
+    wav = tmp_path / "s.wav"
+    data.write_wav(wav, np.zeros(1600, np.int16))
+    model = type("Model", (), {"name": "res8", "intentions": ("board", "tomato", "potato")})
+    distributions = iter([np.log([0.2, 0.7, 0.1]), np.log([0.2, 0.7, 0.1]),
+                          np.log([0.4, 0.2, 0.4])])
+    monkeypatch.setattr(speech, "load", lambda path: model)
+    monkeypatch.setattr(speech, "predict_log_proba", lambda m, audio: next(distributions))
+    code, out, _ = run(capsys, "speech", "predict", str(wav), "--model", "m.msgpack")
+    assert code == 0
+    assert out.splitlines() == [
+        f"{wav}: intentions by the res8 keyword spotter of m.msgpack",
+        "  tomato    0.7000  ############################",
+        "  board     0.2000  ########",
+        "  potato    0.1000  ####",
+        "most probable:    tomato",
+        "entropy:          0.8018 nats (max 1.0986)",
+        "score difference: 0.5000"]
+    result = json.loads(run(capsys, "speech", "predict", str(wav), "--model", "m.msgpack",
+                            "--json")[1])
+    assert result == {"file": str(wav), "model": "m.msgpack",
+                      "distribution": pytest.approx({"board": 0.2, "tomato": 0.7,
+                                                     "potato": 0.1}, abs=1e-7),
+                      "most_probable": "tomato", "top": ["tomato"],
+                      "entropy_nats": pytest.approx(0.8018, abs=1e-4),
+                      "score_difference": pytest.approx(0.5, abs=1e-6)}
+    out = run(capsys, "speech", "predict", str(wav), "--model", "m.msgpack")[1]
+    assert "no single most probable intention: tie between board, potato" in out
+
+
 @pytest.mark.parametrize("name, text, extra, match", [
     ("d.csv", "modality,a,b\nspeech,0.2,0.5\n", [], "sum to 1.*row 'speech' sums to 0.7"),
     ("d.csv", "modality,a,b\nspeech,0.5,x\n", [], "expected a number; 'x' at row 'speech', "
@@ -95,10 +157,10 @@ def test_evaluate_prints_every_subset_and_rejects_bad_input(tmp_path, capsys):
     path = save_outputs(ClassifierOutputs(lp, np.ones((3, 2), bool), np.array([0, 1, 0]),
                                           ("speech", "gaze"), ("board", "towel")),
                         tmp_path / "o.npz")
-    code, out, _ = run(capsys, "evaluate", str(path))
+    code, out, _ = run(capsys, "evaluate", str(path), "--resamples", "0")
     assert code == 0
     table = {line.split()[0]: [float(x) for x in line.split()[1:]]
-             for line in out.splitlines()[2:]}
+             for line in out.splitlines()[2:-1]}
     assert list(table) == ["speech", "gaze", "speech+gaze"]
     assert table["speech"][0] == pytest.approx(1.0)
     assert table["gaze"][0] == pytest.approx(1 / 3, abs=1e-4)
@@ -108,6 +170,55 @@ def test_evaluate_prints_every_subset_and_rejects_bad_input(tmp_path, capsys):
     assert code == 1 and "--weights" in err
     code, _, err = run(capsys, "evaluate", str(path), "--processes", "0")
     assert code == 2 and "--processes must be ≥ 1" in err
+
+
+# Your own classifiers' outputs as CSV (docs/own-classifiers.md): three episodes, two
+# modalities, two intentions, the shapes of the test above, so that the compiled functions
+# are shared. Episode e3 has no gaze.
+OUTPUTS = ("episode,modality,label,board,towel\n"
+           "e1,speech,board,0.7,0.3\ne1,gaze,board,0.4,0.6\n"
+           "e2,speech,towel,0.2,0.8\ne2,gaze,towel,0.9,0.1\n"
+           "e3,speech,board,0.6,0.4\n")
+P = np.array([[[0.7, 0.3], [0.4, 0.6]], [[0.2, 0.8], [0.9, 0.1]], [[0.6, 0.4], [0.5, 0.5]]])
+MASK = np.array([[True, True], [True, True], [True, False]])
+LABELS = np.array([0, 1, 0])
+
+
+def test_evaluate_a_csv_with_bootstrap_intervals_and_aurc(tmp_path, capsys):
+    path = write(tmp_path, "mine.csv", OUTPUTS)
+    code, out, err = run(capsys, "evaluate", path, "--json", "--seed", "3")
+    assert code == 0, err
+    result = json.loads(out)
+    assert result["bootstrap"] == {"level": 0.95, "resamples": 2000, "seed": 3,
+                                   "method": "percentile bootstrap, 2000 resamples, over "
+                                   "the examples"}
+    fused = np.asarray(fuse_subsets(jnp.log(P), MASK), np.float64)  # [S, N, K]
+    assert [s["subset"] for s in result["subsets"]] == ["speech", "gaze", "speech+gaze"]
+    for row, lp in zip(result["subsets"], fused, strict=True):
+        assert row["aurc"] == pytest.approx(float(metrics.aurc(lp, LABELS)), abs=1e-6)
+        p, top = np.exp(lp), np.sort(np.exp(lp), axis=-1)
+        per_example = {"accuracy": (lp.argmax(-1) == LABELS).astype(float),
+                       "nll": -lp[np.arange(3), LABELS], "entropy_mean": -(p * lp).sum(-1),
+                       "score_difference_mean": top[:, -1] - top[:, -2]}
+        for measure, values in per_example.items():
+            expected = intervals.bootstrap(values, seed=3).to_json()
+            got = row["intervals"][measure]
+            assert got == pytest.approx(expected, abs=1e-6), measure
+    lines = evaluate.table(result)  # as the command prints it without --json
+    assert lines[1].split() == ["subset", "accuracy", "95", "%", "interval", "NLL", "95", "%",
+                                "interval", "entropy", "score-d", "Brier", "ECE", "AURC"]
+    speech = result["subsets"][0]["intervals"]
+    assert lines[2].split()[:5] == [
+        "speech", "1.0000", f"[{speech['accuracy']['low']:.3f},",
+        f"{speech['accuracy']['high']:.3f}]", f"{result['subsets'][0]['nll']:.4f}"]
+    assert lines[-2] == ("[brackets]: 95 % percentile-bootstrap interval over the 3 examples "
+                         "(2000 resamples, seed 3; --json has the intervals of the mean "
+                         "entropy and score difference too)")
+    code, out, _ = run(capsys, "evaluate", path, "--json", "--resamples", "0")
+    result = json.loads(out)
+    assert result["bootstrap"] is None and "intervals" not in result["subsets"][0]
+    assert run(capsys, "evaluate", path, "--resamples", "-1")[2] == (
+        "jaxintent evaluate: --resamples must be ≥ 0, got -1\n")
 
 
 def test_reliability_fit_context_and_fuse_with_quality(tmp_path, capsys):

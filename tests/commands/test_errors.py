@@ -41,6 +41,16 @@ CSV = "modality,board,tomato,potato\nspeech,0.2,0.5,0.3\ngesture,0.1,0.8,0.1\n"
      "probabilities contain inf at row 'gaze', column 'b'"),
     ("modality,a,b\nspeech,0.5,0.5\ngaze,0.2,0.3\n", [],
      "probabilities must sum to 1 (±0.001); row 'gaze' sums to 0.5"),
+    # Just outside the tolerance, the sum is printed with the digits that show it: 0.999
+    # or 1.001 beside ±0.001 would read as inside.
+    ("modality,a,b,c\nspeech,0.2,0.5,0.299\n", [],
+     "probabilities must sum to 1 (±0.001); row 'speech' sums to 0.9989999999999999"),
+    ("modality,a,b\nspeech,0.4995,0.49949999\n", [],
+     "probabilities must sum to 1 (±0.001); row 'speech' sums to 0.99899999"),
+    ("modality,a,b\nspeech,0.50100001,0.5\n", [],
+     "probabilities must sum to 1 (±0.001); row 'speech' sums to 1.00100001"),
+    ("modality,a,b\nspeech,1.00101,0\n", [],
+     "probabilities must be ≤ 1; 1.00101 at row 'speech', column 'a'"),
     ("modality,a,b\nspeech,0.5,0.5\ngaze,0.5,x\n", [],
      "expected a number; 'x' at row 'gaze', column 'b'"),
 ])
@@ -69,6 +79,65 @@ def test_fuse_weights_name_the_modality(tmp_path, capsys):
     code, _, err = run(capsys, "fuse", str(path), "--weights", "gesture=-2")
     assert code == 1
     assert err == "jaxintent fuse: --weights: weights must be finite and ≥ 0; -2 for 'gesture'\n"
+
+
+def test_a_byte_order_mark_is_read_past(tmp_path, capsys):
+    for name, text in (("d.csv", CSV), ("d.json", json.dumps({"speech": {"a": 1, "b": 0}}))):
+        path = tmp_path / name
+        path.write_bytes(b"\xef\xbb\xbf" + text.encode())  # as spreadsheet programs write
+        code, out, err = run(capsys, "fuse", str(path), "--json")
+        assert code == 0, err
+        assert json.loads(out)["modalities"][0] == "speech"
+
+
+# --- a table against a parameter file: which side disagrees with which ------------------
+
+def test_fuse_names_both_files_when_table_and_params_disagree(tmp_path, capsys):
+    table = write(tmp_path, "my_opinions.csv", CSV)
+    nine = tuple("abcdefghi")
+    params = reliability.save(reliability.weighted(
+        [1.0, 1.0], names=OutputNames(("speech", "gesture"), nine)), tmp_path / "nine.json")
+    code, _, err = run(capsys, "fuse", str(table), "--params", str(params))
+    assert code == 1
+    assert err == (f"jaxintent fuse: {table} and --params {params} disagree on the "
+                   "intentions: the table has 3, ['board', 'tomato', 'potato']; the "
+                   f"parameters 9, {list(nine)} (fuse with parameters fitted on outputs over "
+                   "the table's intentions)\n")
+    params = reliability.save(reliability.weighted(
+        [1.0], names=OutputNames(("speech",), ("board", "tomato", "potato"))),
+        tmp_path / "speech.json")
+    code, _, err = run(capsys, "fuse", str(table), "--params", str(params))
+    assert err == (f"jaxintent fuse: {table} has rows for modalities that the parameters of "
+                   f"--params {params} do not know: ['gesture'] (the table's modalities: "
+                   "['speech', 'gesture']; the parameters': ['speech'])\n")
+
+
+def test_quality_of_a_modality_the_table_lacks_is_accepted_and_unused(tmp_path, capsys):
+    """The README's example passes every signal, objects.detected among them, for a table
+    without an objects row: objects is left out, and so are its signals."""
+    table = write(tmp_path, "my_opinions.csv", CSV)
+    names = OutputNames(("speech", "gesture", "objects"), ("board", "tomato", "potato"),
+                        (("snr_db",), (), ("detected",)))
+    zeros = np.zeros((3, 1), np.float32)
+    params = reliability.save(reliability.Fusion(
+        reliability.registry.get("context"),
+        reliability.ContextPoolParams(np.zeros(3, np.float32), zeros, zeros, zeros + 1), names),
+        tmp_path / "ctx.json")
+    quality = ["--params", str(params), "--quality", "speech.snr_db=3,objects.detected=8"]
+    code, out, err = run(capsys, "fuse", str(table), *quality)
+    assert code == 0, err
+    assert out.splitlines()[1].endswith("; not in the file, so left out: objects; quality "
+                                        "speech.snr_db=3")
+    code, out, _ = run(capsys, "fuse", str(table), *quality, "--json")
+    assert json.loads(out)["fusion"]["quality"] == {"speech": {"snr_db": 3.0}}
+    code, _, err = run(capsys, "fuse", str(table), "--params", str(params), "--quality",
+                       "objects.detected=8")
+    assert err == "jaxintent fuse: --quality: no finite value for speech.snr_db\n"
+    code, _, err = run(capsys, "fuse", str(table), "--params", str(params), "--quality",
+                       "speech.snr_db=3,objects.colour=1")
+    assert err == ("jaxintent fuse: --quality: 'objects.colour=1' must be "
+                   "MODALITY.SIGNAL=VALUE with a signal the parameters know: {'speech': "
+                   "['snr_db'], 'gesture': [], 'objects': ['detected']}\n")
 
 
 # --- small diagnostics ------------------------------------------------------------------

@@ -212,3 +212,95 @@ def test_outputs_with_leading_axes_reshape_take_and_concatenate(tmp_path):
         concatenate([flat, episodes])
     with pytest.raises(ValueError, match="take: axis 2 is not a leading axis"):
         episodes.take([0], axis=2)
+
+
+# --- the CSV form: one row per episode and modality -----------------------------------
+
+
+def test_csv_round_trip_gives_the_same_float32_outputs(tmp_path):
+    o = with_quality(outputs(n=8, seed=5))
+    assert not o.mask.all()  # unavailable rows are written with empty cells
+    path = save_outputs(o, tmp_path / "mine.csv")
+    back = load_outputs(path)
+    for field in ("log_probs", "mask", "labels", "quality"):
+        np.testing.assert_array_equal(getattr(back, field), getattr(o, field))
+    assert back.log_probs.dtype == np.float32
+    assert back.names == o.names
+    assert save_outputs(o, tmp_path / "again.csv").read_bytes() == path.read_bytes()
+    # A spreadsheet's byte-order mark is read past.
+    bom = tmp_path / "bom.csv"
+    bom.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    np.testing.assert_array_equal(load_outputs(bom).log_probs, o.log_probs)
+
+
+def test_a_csv_written_by_hand(tmp_path):
+    path = tmp_path / "mine.csv"
+    # Columns in any order; e2 has no gaze row, and a row with empty cells for gesture.
+    path.write_text("modality,episode,board,tomato,label,speech.snr_db\n"
+                    "speech,e1,0.25,0.75,tomato,12\n"
+                    "gaze,e1,0.5,0.5,tomato,\n"
+                    "\n"
+                    "gesture,e2,,,board,\n"
+                    "speech,e2,1,0,board,-3.5\n")
+    o = load_outputs(path)
+    assert (o.modalities, o.intentions) == (("speech", "gaze", "gesture"), ("board", "tomato"))
+    assert o.labels.tolist() == [1, 0]
+    assert o.mask.tolist() == [[True, True, False], [True, False, False]]
+    np.testing.assert_allclose(np.exp(o.log_probs[0, 0]), [0.25, 0.75], rtol=1e-6)
+    assert o.log_probs[1, 0, 1] == -np.inf  # a probability of 0, floored when fused
+    assert o.quality_names == (("snr_db",), (), ())
+    assert o.quality[:, 0, 0].tolist() == [12.0, -3.5]
+
+
+HEADER = "episode,modality,label,a,b,speech.snr_db\n"
+
+
+@pytest.mark.parametrize("text, message", [
+    ("", "empty file"),
+    ("episode,modality,a,b\ne1,speech,0.5,0.5\n",
+     "the header must name the columns 'episode', 'modality' and 'label', then one column "
+     "per intention; missing ['label'] in 'episode,modality,a,b'"),
+    ("episode,modality,label,a,A\n", "column 'A' appears twice in the header (columns 4 "
+     "and 5)"),
+    ("episode,modality,label,speech.x\n", "the header names no intention columns"),
+    (HEADER, "holds no rows"),
+    (HEADER + "e1,speech,a,0.5,0.5,\n", "line 2, column 'speech.snr_db': empty; every "
+     "'speech' row with probabilities needs its quality signals"),
+    (HEADER + "e1,speech,a,0.5,x,3\n", "expected a number; 'x' at line 2, column 'b'"),
+    (HEADER + "e1,speech,a,0.5,0.5,3\ne1,gaze,a,0.6,0.3,\n",
+     "probabilities must sum to 1 (±0.001); line 3 sums to 0.9"),
+    (HEADER + "e1,speech,a,0.5,0.5,3\ne2,gaze,b,0.6,0.3989,\n",
+     "probabilities must sum to 1 (±0.001); line 3 sums to 0.9989"),
+    (HEADER + "e1,speech,a,-0.1,1.1,0\n", "probabilities must be ≥ 0; -0.1 at line 2, "
+     "column 'a'"),
+    (HEADER + "e1,gaze,cake,0.5,0.5,\n", "line 2, column 'label': 'cake' is not an intention "
+     "of the header ['a', 'b']"),
+    (HEADER + "e1,gaze,a,0.5,0.5,\n\ne1,speech,b,0.5,0.5,3\n", "line 4, column 'label': "
+     "'b', but line 2 gives episode 'e1' the label 'a'"),
+    (HEADER + "e1,gaze,a,0.5,0.5,\ne1,gaze,a,0.5,0.5,\n", "line 3: episode 'e1' has a "
+     "'gaze' row already (line 2)"),
+    (HEADER + "e1,speech,a,0.5,,\n", "line 2, column 'b': empty; leave every intention cell "
+     "of a row empty where the modality was not available, or none"),
+    (HEADER + "e1,gaze,a,0.5\n", "line 2 has 4 fields, the header has 6"),
+    (HEADER + ",gaze,a,0.5,0.5,\n", "line 2, column 'episode': empty"),
+    (HEADER + "e1,gaze,a,0.5,0.5,3\n", "line 2, column 'speech.snr_db': a signal of "
+     "'speech' on a 'gaze' row"),
+    ("episode,modality,label,a,b,voice.snr_db\ne1,gaze,a,0.5,0.5,\n", "column "
+     "'voice.snr_db': no row has modality 'voice' (the rows' modalities: ['gaze'])"),
+    (HEADER + "e1,speech,a,0.5,0.5,inf\n", "line 2, column 'speech.snr_db': quality signals "
+     "must be finite, got 'inf'"),
+])
+def test_a_bad_csv_is_reported_at_its_line_and_column(tmp_path, text, message):
+    path = tmp_path / "mine.csv"
+    path.write_text(text)
+    with pytest.raises(ValueError) as e:
+        load_outputs(path)
+    assert str(e.value) == f"{path}: {message}"
+
+
+def test_the_module_examples_run():
+    import doctest
+
+    from jaxintent.data import outputs as module
+
+    assert doctest.testmod(module).failed == 0

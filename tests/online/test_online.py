@@ -2,6 +2,7 @@
 per-modality beliefs is, and every step in between is ``fuse`` of the beliefs so far."""
 
 import doctest
+import re
 
 import jax
 import jax.numpy as jnp
@@ -345,3 +346,106 @@ def test_bad_grids_are_named():
 @pytest.mark.parametrize("module", [online, _state, _replay])
 def test_doctests(module):
     assert doctest.testmod(module).failed == 0
+
+
+# --- the API fails loudly: indices in range, names resolved, values in checking mode --
+
+LP3 = np.log(np.array([0.5, 0.3, 0.2], np.float32))
+OUTSIDE = "update: event.modality 7 is outside [0, 4): the state has M = 4 modalities"
+
+
+def test_an_index_outside_the_state_is_an_error_not_a_dropped_update():
+    state = online.init(4, 3)
+    with pytest.raises(ValueError, match=re.escape(OUTSIDE)):
+        online.update(state, online.Event.of(0.0, 7, LP3))
+    on_device = online.Event(jnp.float32(0), jnp.int32(7), jnp.asarray(LP3), jnp.bool_(True))
+    with pytest.raises(ValueError, match=re.escape(OUTSIDE)):
+        online.update(state, on_device)
+    with pytest.raises(ValueError, match=re.escape("step: event.modality -1 is outside [0, 4)")):
+        online.step(state, online.Event(np.float32(0), np.int32(-1), LP3, np.bool_(True)))
+    # Traced, the index cannot be read first: it matches no row and is not counted ...
+    after = jax.jit(lambda s, e: online.update(s, e))(state, on_device)
+    assert not after.available.any() and int(after.updates) == 0 and float(after.time) == 0
+    # ... unless the checking mode is on, which raises when the compiled code runs.
+    with ji.checks():
+        with pytest.raises(jax.errors.JaxRuntimeError, match=re.escape(OUTSIDE)):
+            jax.block_until_ready(jax.jit(lambda s, e: online.update(s, e))(state, on_device))
+        states = jax.vmap(lambda _: online.init(4, 3))(jnp.arange(2))
+        events = online.Event(jnp.zeros(2), jnp.asarray([1, 9], jnp.int32),
+                              jnp.tile(jnp.asarray(LP3), (2, 1)), jnp.ones(2, bool))
+        with pytest.raises(ValueError, match=re.escape("update: event.modality 9 is outside")):
+            jax.vmap(online.update)(states, events)
+
+
+def test_modalities_can_be_named():
+    event = online.Event.of(0.0, "objects", LP3, modalities=ji.MODALITIES)
+    assert event.modality.dtype == np.int32 and int(event.modality) == 3
+    state = online.update(online.init(4, 3), event)
+    assert state.available.tolist() == [False, False, False, True]
+    mine = online.Event.of(0.1, "gaze", LP3, modalities=("speech", "gaze"))
+    assert int(mine.modality) == 1
+    with pytest.raises(ValueError, match=re.escape(
+            "Event.of: no modality 'object'; known: ['speech', 'gesture', 'gaze', 'objects']")):
+        online.Event.of(0.0, "object", LP3, modalities=ji.MODALITIES)
+    with pytest.raises(ValueError, match=re.escape(
+            "Event.of: modality 'objects' is a name; pass modalities=")):
+        online.Event.of(0.0, "objects", LP3)
+    with pytest.raises(ValueError, match=re.escape(
+            "Event.of: modality index 2 is outside [0, 2) of modalities ['speech', 'gaze']")):
+        online.Event.of(0.0, 2, LP3, modalities=("speech", "gaze"))
+    with pytest.raises(ValueError, match=re.escape(
+            "Event.of: modality must be an integer index or a modality name, got 1.5")):
+        online.Event.of(0.0, 1.5, LP3)
+
+
+@pytest.mark.parametrize(("call", "message"), [
+    (lambda s: online.update(s, online.Event.of(0.0, 1, LP3[:2])),
+     "update: event.log_probs must be [K] = (3,) as the state's rows, got shape (2,)"),
+    (lambda s: online.update(s, online.Event.of(np.zeros(2), 1, LP3)),
+     "update: event.time must be a scalar (one event; jax.vmap update over a batch of "
+     "events), got shape (2,)"),
+    (lambda s: online.update(jax.vmap(lambda _: s)(jnp.arange(2)), online.Event.of(0, 1, LP3)),
+     "update: state.log_probs must be [M, K] (one state; jax.vmap update over a batch of "
+     "states), got shape (2, 4, 3)"),
+    (lambda s: online.update(s, online.Event(np.float32(0), np.float32(1), LP3, np.bool_(1))),
+     "update: event.modality: expected an integer modality index, got dtype float32"),
+    (lambda s: online.posterior(s._replace(available=s.available[:3])),
+     "posterior: state.available has M = 3 modalities, state.log_probs has M = 4"),
+    (lambda s: online.posterior(s, np.ones(4)),
+     "posterior: fusion must be None (the IOP) or a jaxintent.reliability.Fusion"),
+])
+def test_states_and_events_that_do_not_fit_are_named(call, message):
+    with pytest.raises((ValueError, TypeError), match=re.escape(message)):
+        call(online.init(4, 3))
+
+
+def test_the_checking_mode_refuses_probabilities_in_events_and_states():
+    state = online.init(4, 3)
+    as_probabilities = online.Event.of(0.0, 1, np.exp(LP3))
+    online.update(state, as_probabilities)    # off: accepted, as before
+    with ji.checks():
+        with pytest.raises(ValueError, match=re.escape(
+                "update: event.log_probs look like probabilities, not log-probabilities: the "
+                "row has entries in [0, 1] summing to 1")):
+            online.update(state, as_probabilities)
+        online.update(state, as_probabilities._replace(available=np.bool_(False)))
+        bad = state._replace(log_probs=state.log_probs.at[0].set(np.exp(LP3)),
+                             available=state.available.at[0].set(True))
+        with pytest.raises(ValueError, match=re.escape("posterior: state.log_probs look like")):
+            online.posterior(bad)
+        good = online.update(state, online.Event.of(0.0, 1, LP3))
+        assert_close(online.posterior(good), LP3, atol=1e-6)
+        # The library's compiled posterior carries no check: the wrapper stages one.
+        jaxpr = str(jax.make_jaxpr(lambda s: online.posterior(
+            s, ji.reliability.weighted(np.ones(4))))(good))
+        assert jaxpr.count("debug_callback[") == 1
+
+
+def test_replay_inside_an_outer_jit_checks_values_in_the_checking_mode():
+    events = online.Event(np.zeros(3, np.float32), np.array([0, 9, 1], np.int32),
+                          np.tile(LP3, (3, 1)), np.ones(3, bool))
+    inside = jax.jit(lambda e: online.replay(e, 4).log_probs)
+    jax.block_until_ready(inside(events))   # off: shapes only, as before
+    with ji.checks(), pytest.raises(jax.errors.JaxRuntimeError, match=re.escape(
+            "events.modality: 9 at 1 is outside [0, 4)")):
+        jax.block_until_ready(jax.jit(lambda e: online.replay(e, 4).log_probs)(events))

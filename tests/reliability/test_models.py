@@ -468,7 +468,7 @@ def test_fuse_command_with_learned_parameters(tmp_path, capsys):
                                                                INTENTIONS)),
                     tmp_path / "o.json")
     assert cli.main(["fuse", str(table), "--params", str(other)]) == 1
-    assert "not ['gaze']" in capsys.readouterr().err
+    assert "of --params " in (err := capsys.readouterr().err) and "do not know: ['gaze']" in err
 
 
 def test_command_line_errors(tmp_path, capsys):
