@@ -11,6 +11,8 @@ locations lie within reach of both the person's right arm (≤ 0.75 m from the s
 and the robot (≤ 0.8 m from its shoulder).
 """
 
+from collections.abc import Sequence
+
 from ml_collections import config_dict
 
 # Probability that each scene object stands in the working area, per intention.
@@ -53,14 +55,31 @@ TEMPLATES = {
 }
 
 
-def get_scenario() -> config_dict.ConfigDict:
+def get_scenario(intentions: Sequence[str] | None = None) -> config_dict.ConfigDict:
+    """The kitchen scenario, or the part of it that holds only some intentions.
+
+    Args:
+      intentions: the names of the intentions to keep, in the order of every probability
+        vector (``["tomato", "bowl", "coke", "towel"]``: recordings of four intentions);
+        ``None`` keeps all nine. Objects, habits and the scene stay the kitchen's.
+
+    Returns:
+      The ``scenario`` section of a config (``jaxintent.scenario.Scenario.from_dict``).
+    """
+    known = [n for n, _, _ in INTENTIONS]
+    kept = known if intentions is None else list(intentions)
+    unknown = [n for n in kept if n not in known]
+    if unknown:
+        raise ValueError(f"kitchen.get_scenario: unknown intentions {unknown}; the kitchen "
+                         f"has {known}")
+    chosen = [next(i for i in INTENTIONS if i[0] == name) for name in kept]
     s = config_dict.ConfigDict()
     s.intentions = [
         {"name": n, "keyword": k, "location": list(loc), "templates": list(TEMPLATES.get(n, ()))}
-        for n, k, loc in INTENTIONS
+        for n, k, loc in chosen
     ]
     s.objects = list(OBJECTS)
-    s.habits = [list(HABITS[n]) for n, _, _ in INTENTIONS]
+    s.habits = [list(HABITS[n]) for n, _, _ in chosen]
     s.working_area_center = [-0.28, 0.0]
     s.working_area_radius = 0.17
     s.table_height = 0.75

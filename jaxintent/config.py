@@ -3,6 +3,11 @@
 A config is a Python file defining ``get_config()``. The ones shipped in ``configs/`` are
 installed as ``jaxintent.configs`` and can be named without a path (``"default"``,
 ``"smoke"``, ``"paper"``, ``"stress"``); any other file is named by its path.
+
+A config's ``scenario`` section (the intentions, keywords, locations and objects) is
+checked when the config loads, and may come from another file: a scenario file defines
+``get_scenario()`` (as ``configs/kitchen.py`` does) or is a config whose ``scenario`` is
+taken (see ``docs/scenarios.md``).
 """
 
 from __future__ import annotations
@@ -18,7 +23,8 @@ from ml_collections import config_dict
 ConfigDict = config_dict.ConfigDict
 
 
-def load_config(spec: str | Path, overrides: Sequence[str] = ()) -> ConfigDict:
+def load_config(spec: str | Path, overrides: Sequence[str] = (), *,
+                scenario: str | Path | None = None) -> ConfigDict:
     """Loads a config by name or path, applies ``key.path=value`` overrides and locks it.
 
     Args:
@@ -26,25 +32,79 @@ def load_config(spec: str | Path, overrides: Sequence[str] = ()) -> ConfigDict:
         ``get_config()``; ``configs/default.py`` is accepted for the shipped one too.
       overrides: strings ``"speech.epochs=3"``; values are Python literals (a bare word
         is taken as a string). Keys must already exist: a typo is an error, not a new key.
+      scenario: replaces the config's ``scenario`` section with another file's
+        (:func:`load_scenario`) before the overrides apply.
 
     Returns:
       The locked config (fields can be changed, none added).
+
+    Raises:
+      ValueError: for an unknown config, a bad override, or a ``scenario`` section that is
+        not a valid scenario (naming the field, e.g. ``scenario.habits``).
     """
     config = _get_config(spec)
+    if scenario is not None:
+        config.scenario = load_scenario(scenario)
     config.lock()
     apply_overrides(config, overrides)
+    if "scenario" in config:
+        _check_scenario(config.scenario, scenario if scenario is not None else spec)
     return config
 
 
-def add_config_arguments(parser, default: str = "default", example: str = "seed=1") -> None:
+def load_scenario(spec: str | Path) -> ConfigDict:
+    """A scenario section from a file (or shipped module) by name or path.
+
+    Args:
+      spec: a ``.py`` file (or a shipped module's name, ``"kitchen"``) that defines
+        ``get_scenario()``, or else ``get_config()``, whose ``scenario`` is taken.
+
+    Returns:
+      The scenario section (checked: ``ValueError`` naming the field at fault).
+    """
+    module = _module(spec, [*available_configs(), "kitchen"], "scenario")
+    if hasattr(module, "get_scenario"):
+        section = module.get_scenario()
+    elif hasattr(module, "get_config"):
+        section = module.get_config().get("scenario")
+        if section is None:
+            raise ValueError(f"{spec}: its config has no scenario section")
+    else:
+        raise ValueError(f"scenario {str(spec)!r} defines neither get_scenario() nor "
+                         "get_config()")
+    section = ConfigDict(section.to_dict() if isinstance(section, ConfigDict) else section)
+    _check_scenario(section, spec)
+    return section
+
+
+def _check_scenario(section: ConfigDict, source: str | Path) -> None:
+    from jaxintent.scenario import Scenario
+
+    try:
+        Scenario.from_dict(section.to_dict())
+    except ValueError as e:
+        named = str(source) if Path(source).suffix == ".py" else f"config {str(source)!r}"
+        raise ValueError(f"{named}: {e}") from None
+
+
+def add_config_arguments(parser, default: str = "default", example: str = "seed=1", *,
+                         scenario: bool = False) -> None:
     """Adds the ``--config NAME|FILE`` and repeatable ``--set KEY=VALUE`` options that every
-    ``jaxintent`` subcommand reads its config with (``args.config``, ``args.overrides``)."""
+    ``jaxintent`` subcommand reads its config with (``args.config``, ``args.overrides``);
+    with ``scenario``, also ``--scenario FILE`` (``args.scenario``, for
+    :func:`load_config`'s ``scenario``)."""
     parser.add_argument("--config", default=default,
                         help="a shipped config name (see configs/) or a .py file defining "
                         f"get_config() (default: {default})")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE",
                         help=f"override a config field, e.g. {example} (repeatable)")
+    if scenario:
+        parser.add_argument("--scenario", default=None, metavar="FILE",
+                            help="run on the scenario (intentions, keywords, locations, "
+                            "objects) of a .py file defining get_scenario() or a config "
+                            "(default: the config's own; see docs/scenarios.md and "
+                            "`jaxintent world scenario`)")
 
 
 def apply_overrides(config: ConfigDict, overrides: Sequence[str]) -> ConfigDict:
@@ -78,21 +138,25 @@ def apply_overrides(config: ConfigDict, overrides: Sequence[str]) -> ConfigDict:
 
 
 def _get_config(spec: str | Path) -> ConfigDict:
+    module = _module(spec, available_configs(), "config")
+    if not hasattr(module, "get_config"):
+        raise ValueError(f"config {str(spec)!r} defines no get_config()")
+    return module.get_config()
+
+
+def _module(spec: str | Path, shipped: list[str], what: str):
+    """The module of a ``.py`` file, or of a shipped config named in ``shipped``."""
     path = Path(spec)
     if path.suffix == ".py" and path.exists() and path.resolve().parent != _shipped_dir():
         module_spec = importlib.util.spec_from_file_location(f"_jaxintent_config_{path.stem}", path)
         module = importlib.util.module_from_spec(module_spec)
         module_spec.loader.exec_module(module)
-    else:
-        name = path.stem if path.suffix == ".py" else str(spec)
-        if name not in available_configs():
-            raise ValueError(
-                f"config {str(spec)!r} is neither a file nor a shipped config "
-                f"(shipped: {available_configs()})")
-        module = importlib.import_module(f"jaxintent.configs.{name}")
-    if not hasattr(module, "get_config"):
-        raise ValueError(f"config {str(spec)!r} defines no get_config()")
-    return module.get_config()
+        return module
+    name = path.stem if path.suffix == ".py" else str(spec)
+    if name not in shipped:
+        raise ValueError(f"{what} {str(spec)!r} is neither a file nor a shipped config "
+                         f"(shipped: {shipped})")
+    return importlib.import_module(f"jaxintent.configs.{name}")
 
 
 def _shipped_dir() -> Path:

@@ -11,9 +11,10 @@ from jaxintent.config import add_config_arguments
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    add_config_arguments(parser, example="speech.epochs=5")
+    add_config_arguments(parser, example="speech.epochs=5", scenario=True)
     parser.add_argument("--out", type=Path, default=None,
-                        help="output directory (default: runs/<config name>); must not exist "
+                        help="output directory (default: runs/<config name>[-<scenario "
+                        "name>]); must not exist "
                         "or be empty unless --overwrite")
     parser.add_argument("--overwrite", action="store_true",
                         help="write into an existing, non-empty output directory, replacing "
@@ -35,7 +36,11 @@ def run(args: argparse.Namespace) -> int:
     from jaxintent.config import load_config
 
     try:
-        config = load_config(args.config, args.overrides)
+        if args.scenario is not None and args.data is not None:
+            raise ValueError("--scenario: a dataset (--data) carries its own scenario in its "
+                             "manifest; import the recordings under the scenario instead "
+                             "(jaxintent data import DIR --scenario FILE)")
+        config = load_config(args.config, args.overrides, scenario=args.scenario)
     except ValueError as e:
         print(f"jaxintent reproduce: {e}", file=sys.stderr)
         return 1
@@ -44,6 +49,8 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 1
     name = Path(str(args.config)).stem
+    if args.scenario is not None:
+        name = f"{name}-{Path(str(args.scenario)).stem}"
     default = name if args.seeds == 1 else f"{name}-seeds{args.seeds}"
     out = args.out or Path("runs") / default
     try:

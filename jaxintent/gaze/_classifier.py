@@ -14,7 +14,7 @@ from jaxintent.data import clock
 from jaxintent.data.types import Episodes, GazeRecordings
 from jaxintent.gaze._features import features, prefix_features
 from jaxintent.modality import UNAVAILABLE
-from jaxintent.scenario import Scenario
+from jaxintent.scenario import Scenario, check_covered, uncovered
 from jaxintent.svm import SVMParams, predict_log_proba
 from jaxintent.validation import validate_labels
 
@@ -49,6 +49,9 @@ def fit(data: GazeRecordings, scenario: Scenario, config: config_dict.ConfigDict
     """
     labels = validate_labels(data.labels, scenario.num_intentions, name="gaze labels")
     x, available = features(data, scenario, config)
+    counts = np.bincount(labels[available], minlength=scenario.num_intentions)
+    check_covered({"gaze recordings with enough valid samples (gaze/ files)":
+                   uncovered(scenario, counts)}, where="gaze.fit")
     return svm.fit(x[available], labels[available], key=key, C=config.C,
                    num_classes=scenario.num_intentions)
 

@@ -32,7 +32,7 @@ from jaxintent.gaussian import conditioning_gain, mvn_log_prob
 from jaxintent.gesture import _promp as promp
 from jaxintent.gesture._config import _check_config
 from jaxintent.modality import UNAVAILABLE
-from jaxintent.scenario import Scenario
+from jaxintent.scenario import Scenario, check_covered, uncovered
 
 HUMAN_DOFS = 3   # wrist x, y, z (m, scene frame)
 ROBOT_DOFS = 7   # arm joint angles (rad)
@@ -84,16 +84,19 @@ def fit(reaches: Reaches, scenario: Scenario, config) -> MoIPParams:
 
     Raises:
       ValueError: for missing robot demonstrations, mismatched counts, labels out of
-        range, intentions with fewer than two demonstrations, or a malformed recording
+        range, intentions of the scenario without demonstrations (naming them and the
+        fix), intentions with one demonstration only, or a malformed recording
         (wrong shape, too short, NaN) -- each naming what is wrong.
     """
     trajectories, labels, durations, human = _prepare(reaches, scenario, config, "gesture.fit")
     k = scenario.num_intentions
     counts = np.bincount(labels, minlength=k)
+    check_covered({"gesture demonstrations (reach/ and robot/ files)":
+                   uncovered(scenario, counts)}, where="gesture.fit")
     if np.any(counts < 2):
         few = [scenario.intention_names[i] for i in np.flatnonzero(counts < 2)]
         raise ValueError(f"gesture.fit needs at least 2 demonstrations per intention to "
-                         f"estimate a covariance; too few for {few}")
+                         f"estimate a covariance; only 1 of {few}: record another of each")
     robot_duration = np.bincount(labels, durations, minlength=k) / counts
     log_prior = (np.full(k, -np.log(k)) if config.prior == "uniform"
                  else np.log(counts / counts.sum()))

@@ -13,7 +13,7 @@ from jaxintent import checkpoint, svm
 from jaxintent.data.clock import check_times
 from jaxintent.data.types import Episodes, ObjectPlacements
 from jaxintent.objects._features import features
-from jaxintent.scenario import Scenario
+from jaxintent.scenario import Scenario, check_covered, uncovered
 from jaxintent.svm import SVMParams, predict_log_proba
 from jaxintent.validation import validate_labels
 
@@ -44,6 +44,8 @@ def fit(data: ObjectPlacements, scenario: Scenario, config: config_dict.ConfigDi
       The fitted ``SVMParams``; use ``predict_log_proba(params, X)``.
     """
     labels = validate_labels(data.labels, scenario.num_intentions, name="objects labels")
+    check_covered({"object scenes (objects/ files)": uncovered(
+        scenario, np.bincount(labels, minlength=scenario.num_intentions))}, where="objects.fit")
     x, _ = features(data, scenario, config)
     return svm.fit(x, labels, key=key, C=config.C, num_classes=scenario.num_intentions)
 

@@ -9,6 +9,7 @@ import jax
 import numpy as np
 from ml_collections import config_dict
 
+from jaxintent.data.coverage import check_coverage
 from jaxintent.data.outputs import ClassifierOutputs
 from jaxintent.data.types import Dataset, Episodes
 from jaxintent.modality import Modality, check_predictions, check_quality, training_data
@@ -58,12 +59,14 @@ def train(dataset: Dataset, config: config_dict.ConfigDict, *, key: jax.Array,
 
     Raises:
       ValueError: if the dataset lacks a modality's training data or the config its
-        section.
+        section, or if the training data do not cover the scenario (an intention without
+        examples in some part: the error names them all, before anything trains).
     """
     modalities = registry.modalities() if modalities is None else tuple(modalities)
     timings = Timings() if timings is None else timings
     keys = jax.random.split(key, len(modalities))
     data = {m.name: training_data(m, dataset) for m in modalities}
+    check_coverage(dataset, [m.train_field for m in modalities])
     params = {}
     for modality, k in zip(modalities, keys, strict=True):
         with timings.timed(f"fit_{modality.name}"):

@@ -153,7 +153,7 @@ class MujocoBackend:
           num_steps: T, the same for every episode.
           record_every: if positive, also return the joint angles and tool centre after
             every ``record_every``-th step (it must divide T).
-          progress: an optional ``tqdm`` bar, advanced by episodes.
+          progress: an optional progress bar (``jaxintent.progress.bar``), advanced by episodes.
 
         Returns:
           The :class:`Simulation`.

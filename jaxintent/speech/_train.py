@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import sys
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
@@ -15,10 +14,10 @@ import numpy as np
 import optax
 from flax.training import train_state
 from ml_collections import config_dict
-from tqdm.auto import tqdm
 
+from jaxintent import progress as progress_lib
 from jaxintent.data.types import SAMPLE_RATE, KeywordClips
-from jaxintent.scenario import Scenario
+from jaxintent.scenario import Scenario, check_covered
 from jaxintent.speech._augment import Augmentation, augment
 from jaxintent.speech._examples import (
     _accuracy,
@@ -208,8 +207,8 @@ def fit(clips: KeywordClips, scenario: Scenario, config: config_dict.ConfigDict,
                                         pools[0].unknown[isolated[pools[0].unknown]], config)
 
     losses, dev_acc, best, best_acc, best_epoch = [], [], None, -1.0, 0
-    bar = tqdm(total=steps_per_epoch * config.epochs, desc=f"speech {config.model}",
-               disable=not progress, file=sys.stderr, leave=False)
+    bar = progress_lib.bar(total=steps_per_epoch * config.epochs, desc=f"speech {config.model}",
+                           unit="step", disable=not progress, leave=False)
     for epoch in range(config.epochs):
         state, loss = _epoch(state, data, pools[0], jax.random.fold_in(k_train, epoch),
                              steps_per_epoch, augmentation, config, bar)
@@ -315,6 +314,10 @@ def _check_clips(clips: KeywordClips, scenario: Scenario, config):
     label = np.asarray([len(SPECIAL_LABELS) + keyword_index[w] if w in keyword_index
                         else SPECIAL_LABELS.index(UNKNOWN)
                         for w in words.tolist()], dtype=np.int32)
+    said = set(words.tolist())
+    check_covered({"keyword clips (keywords/<speaker>/<keyword>_<n>.wav)": [
+        _keyword_of(i) for i in scenario.intentions if i.keyword not in said]},
+        where="keyword clips")
     split = split_by_speaker(speakers, config.split)
     missing = sorted(set(scenario.keywords) - set(words[split == 0].tolist()))
     if missing:
@@ -324,6 +327,13 @@ def _check_clips(clips: KeywordClips, scenario: Scenario, config):
         raise ValueError(f"keyword clips: in_sentence must be [{len(audio)}] bool, got "
                          f"{np.asarray(clips.in_sentence).dtype} {np.shape(clips.in_sentence)}")
     return audio, noise, label, split, clips.isolated()
+
+
+def _keyword_of(intention) -> str:
+    """``potato``, or ``stand_up (said 'stand')`` where the keyword is another word."""
+    if intention.keyword == intention.name:
+        return intention.name
+    return f"{intention.name} (said {intention.keyword!r})"
 
 
 @functools.partial(jax.jit, static_argnames=("augmentation",), donate_argnames=("state",))

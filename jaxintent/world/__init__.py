@@ -24,8 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 from ml_collections import config_dict
-from tqdm.auto import tqdm
 
+from jaxintent import progress as progress_lib
 from jaxintent import seeds
 from jaxintent.data.types import Dataset
 from jaxintent.scenario import Scenario
@@ -107,7 +107,7 @@ def generate(config: config_dict.ConfigDict, *, seed: int | None = None,
     chosen = [(step, field) for step, field in zip(steps, made, strict=True)
               if field in wanted]
     out = dict.fromkeys(made)
-    with tqdm(chosen, desc="world", unit="part", disable=not progress) as bar:
+    with progress_lib.bar(chosen, desc="world", unit="part", disable=not progress) as bar:
         for (name, make), field in bar:
             bar.set_postfix_str(name)
             out[field] = make()

@@ -192,7 +192,8 @@ def test_priors_uniform_or_class_frequencies(setup):
 @pytest.mark.parametrize("change, match", [
     (lambda r: dataclasses.replace(r, robot=None), "needs robot demonstrations"),
     (lambda r: dataclasses.replace(r, labels=np.where(r.labels == 4, 5, r.labels)),
-     r"at least 2 demonstrations per intention.*'bowl'"),
+     r"gesture\.fit: the recordings do not cover the scenario: no gesture demonstrations "
+     r"\(reach/ and robot/ files\) of \['bowl'\]\. .* Drop these intentions from the scenario"),
     (lambda r: dataclasses.replace(r, labels=r.labels + 1), r"must lie in \[0, 9\)"),
     (lambda r: dataclasses.replace(r, human=r.human[:-1]), "must be as many"),
     (lambda r: dataclasses.replace(r, human=(r.human[0][:, :2],) + r.human[1:]),

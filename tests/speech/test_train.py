@@ -77,8 +77,12 @@ def test_bad_clips_are_errors(tiny_clips, tiny_scenario, tiny_config):
     with pytest.raises(ValueError, match="at least 3 speakers"):
         fit(speakers=np.where(tiny_clips.speakers == "f00", "f00", "m00"))
     no_coke = np.where(tiny_clips.words == "coke", "please", tiny_clips.words)
-    with pytest.raises(ValueError, match="never say"):
+    with pytest.raises(ValueError, match=r"keyword clips: the recordings do not cover the "
+                       r"scenario: no keyword clips .* of \['coke'\]\. .* Drop these"):
         fit(words=no_coke)
+    training = speech.split_by_speaker(tiny_clips.speakers, tiny_config.split) == 0
+    with pytest.raises(ValueError, match=r"the training speakers never say \['coke'\]"):
+        fit(words=np.where(training, no_coke, tiny_clips.words))
 
 
 def test_sentence_windows_train_with_isolated_words_and_are_scored_apart(tiny_scenario,

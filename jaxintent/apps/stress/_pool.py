@@ -6,8 +6,8 @@ from typing import NamedTuple
 
 import numpy as np
 from ml_collections import config_dict
-from tqdm.auto import tqdm
 
+from jaxintent import progress as progress_lib
 from jaxintent import seeds
 from jaxintent.data.outputs import ClassifierOutputs
 from jaxintent.data.outputs import concatenate as concatenate_outputs
@@ -89,8 +89,9 @@ def build_pool(config: config_dict.ConfigDict, classifiers: Classifiers, scenari
     labels = np.repeat(np.arange(k, dtype=np.int32), s.pool.per_intention)
     parts = []
     world = config.world
-    for i, (name, level) in enumerate(tqdm(list(s.pool.levels.items()), desc=f"{split} pool",
-                                           unit="level", disable=not progress)):
+    levels = progress_lib.bar(list(s.pool.levels.items()), desc=f"{split} pool", unit="level",
+                              disable=not progress)
+    for i, (name, level) in enumerate(levels):
         episodes = world_lib.generate_episodes(
             scenario, world, labels, seeds.stream(config.seed, episode_stream, replicate, i),
             split=split, partition=partition)

@@ -8,8 +8,8 @@ from typing import NamedTuple
 import jax
 import numpy as np
 from ml_collections import config_dict
-from tqdm.auto import tqdm
 
+from jaxintent import progress as progress_lib
 from jaxintent.apps.stress._draws import Draws, Setting
 from jaxintent.apps.stress._results import BadInput, GateRow, RobotSummary, SimulationSummary
 from jaxintent.pipeline import registry
@@ -92,9 +92,9 @@ def simulate_plans(config: config_dict.ConfigDict, scene: Scene,
     backend = make_backend(s.backend, scene, **options)
     whole = Timings()
     try:
-        with whole.timed(stage), tqdm(total=int(np.shape(plans.intention)[0]),
-                                      desc=f"{desc} ({s.backend})", unit="handover",
-                                      disable=not progress) as bar:
+        with whole.timed(stage), progress_lib.bar(
+                total=int(np.shape(plans.intention)[0]), desc=f"{desc} ({s.backend})",
+                unit="handover", disable=not progress) as bar:
             simulation = backend.simulate(controller, plans, steps, progress=bar)
     finally:
         backend.close()
