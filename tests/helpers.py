@@ -89,3 +89,15 @@ def count_traces(*names: str):
         yield traced
     finally:
         jax.monitoring.unregister_event_duration_listener(listener)
+
+
+# End-to-end runs as small as the smoke config goes: the fewest examples each fit accepts
+# (5 for the SVMs' 5-fold Platt fit, 2 demonstrations for the covariances, each word said
+# once in one style), one epoch, and no learned fusion or degraded conditions
+# (tests/apps/test_reproduce.py covers those on the kitchen). Four keywords make fewer clips
+# than one batch of 32.
+SMALLEST = ["speech.batch_size=16", "speech.epochs=1", "reliability.methods=()",
+            "reliability_conditions={}", "reliability_mixed={}",
+            "world.gaze.recordings_per_intention=5", "world.objects.placements_per_intention=5",
+            "world.gesture.demos_per_intention=2", "world.speech.repetitions=1",
+            "world.speech.styles_per_speaker=1"]

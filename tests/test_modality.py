@@ -84,7 +84,9 @@ def test_checkpoints_round_trip(tmp_path):
 @pytest.mark.slow
 def test_a_fifth_modality_runs_through_the_main_job(tmp_path):
     with registry.registered(POINTING):
-        config = load_config("smoke", ["speech.epochs=1"])
+        # Only the modalities matter here: no learned fusion, no degraded conditions.
+        config = load_config("smoke", ["speech.epochs=1", "reliability.methods=()",
+                                       "reliability_conditions={}", "reliability_mixed={}"])
         assert "pointing" in config
         results = reproduce.run(config, tmp_path, progress=False)
     assert results.modalities == ("speech", "gesture", "gaze", "objects", "pointing")

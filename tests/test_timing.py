@@ -23,3 +23,14 @@ def test_a_stage_timed_twice_adds_up_and_each_end_is_a_debug_record(caplog):
     rounded = timings.rounded(total=True)
     assert list(rounded) == ["train", "pool", "total"]
     assert rounded["total"] >= rounded["train"] + rounded["pool"] - 2e-3
+
+
+def test_announced_stages_say_when_they_start_and_how_long_they_took(caplog):
+    timings = Timings(announce=True)
+    with caplog.at_level(logging.INFO, logger="jaxintent"), timings.timed("fusion_methods"):
+        pass
+    assert [r.levelno for r in caplog.records] == [logging.INFO, logging.INFO]
+    assert caplog.records[0].getMessage() == "fusion methods …"
+    assert caplog.records[1].getMessage().startswith("fusion methods: 0.0 s")
+    assert not hasattr(caplog.records[0], "stage") and caplog.records[1].stage == (
+        "fusion_methods")

@@ -130,7 +130,7 @@ def write_report(results, evaluation: SubsetEvaluation, dataset, classifiers, ou
     (out / "report.md").write_text(report_markdown(results, list(made)))
 
 
-def _speech_line(speech: dict[str, Any]) -> list[str]:
+def _speech_line(speech: dict[str, Any], source: str) -> list[str]:
     """The keyword spotter's own accuracy (isolated words and sentence windows), beside
     its sentence accuracy, and where the gap between them was measured."""
     if "keyword_test_accuracy" not in speech:
@@ -147,22 +147,35 @@ def _speech_line(speech: dict[str, Any]) -> list[str]:
             "intention scored by "
             + ("its keyword's best window" if not pooling
                else f"the soft maximum (τ = {pooling:g}) over its keyword's windows"),
-            "- where sentence accuracy is lost (voices, carrier words, noise, window hop) is "
-            "measured in `results/diagnosis/speech` (`experiments/speech_diagnosis.py`), and "
-            "each training lever on validation and test sentences in "
-            "`results/diagnosis/speech/study` (`experiments/speech_study.py`)"]
+            *([] if source == "recorded" else [
+                "- where sentence accuracy is lost on the simulated kitchen (voices, carrier "
+                "words, noise, window hop) is measured in jaxintent's source repository, not "
+                "in the installed package: `results/diagnosis/speech` "
+                "(`experiments/speech_diagnosis.py`), and each training lever on validation "
+                "and test sentences in `results/diagnosis/speech/study` "
+                "(`experiments/speech_study.py`)"])]
+
+
+# Fewer test episodes per intention than this: a run that shows the pipeline works, no more.
+SMALL_RUN = 5
 
 
 def _header(results) -> list[str]:
     stages = {k: v for k, v in results.timing_s.items() if k not in ("total", "report")}
+    data = results.data or {"source": "simulated kitchen"}
+    if data["source"] == "recorded":
+        about = (f"This run repeats their evaluation on **your recordings** (`{data['path']}`)"
+                 ": every number below describes them.")
+    else:
+        about = ("This run repeats their evaluation on jaxintent's **simulated kitchen**: "
+                 "the numbers below describe the simulation, not the original recordings, "
+                 "and the world was not tuned towards the paper's figures.")
     return [
         "# jaxintent reproduce — report",
         "",
+        *_small_run(results),
         "Trick et al. (IROS 2019) recognised nine intentions from speech, gestures, gaze and "
-        "scene objects and fused them with the Independent Opinion Pool. This run repeats "
-        "their evaluation on jaxintent's **simulated kitchen**: the numbers below describe "
-        "the simulation, not the original recordings, and the world was not tuned towards "
-        "the paper's figures.",
+        "scene objects and fused them with the Independent Opinion Pool. " + about,
         "",
         f"- config seed {results.config.get('seed')}; {len(results.labels)} test "
         f"episodes, {len(results.intentions)} intentions",
@@ -170,8 +183,24 @@ def _header(results) -> list[str]:
         + ", ".join(f"{k} {v:.1f} s" for k, v in stages.items()) + ")",
         f"- jax {results.versions.get('jax')} on {results.machine['jax_backend']}, "
         f"{results.machine['platform']}",
-        *_speech_line(results.classifiers.get("speech") or {}),
+        *_speech_line(results.classifiers.get("speech") or {}, data["source"]),
     ]
+
+
+def _small_run(results) -> list[str]:
+    """A warning first, where the test set is too small for its numbers to mean anything
+    (the smoke config's 2 episodes per intention)."""
+    n, k = len(results.labels), len(results.intentions)
+    if n >= SMALL_RUN * k:
+        return []
+    ci = results.all_fused.intervals.get("accuracy")
+    width = "" if ci is None else (
+        f"; the fused accuracy's 95 % interval alone spans {ci.low:.2f} to {ci.high:.2f}")
+    return [f"> **A run this small measures nothing.** {n} test episodes ({n / k:.2g} per "
+            f"intention) and classifiers trained on this little data show that the pipeline "
+            f"runs end to end, not how well any part of it works{width}. Claims that do not "
+            "hold and low accuracies are expected here; run the default config (or more "
+            "episodes of your own) for numbers that mean something.", ""]
 
 
 def _subset_table(results) -> list[str]:

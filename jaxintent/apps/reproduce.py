@@ -64,6 +64,9 @@ class Results(NamedTuple):
     # timeline -> early.EarlyCurves of the test episodes: the run's own timeline first,
     # then (for the simulated world) the other one, the same episodes re-timed
     early_intention: dict[str, Any] | None = None
+    # where the episodes came from: {"source": "simulated kitchen" | "recorded", "path": the
+    # dataset directory or None, "provenance": a recorded dataset's own notes or None}
+    data: dict[str, Any] | None = None
 
     @property
     def all_fused(self) -> SubsetMetrics:
@@ -100,7 +103,7 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, data: str | Path | N
 
     out = Path(out)
     (out / "outputs").mkdir(parents=True, exist_ok=True)
-    timings = Timings()
+    timings = Timings(announce=progress)
     with timings.timed("data"):
         dataset = _dataset(config, data, progress)
     classifiers = train(dataset, config, key=jax.random.PRNGKey(config.seed),
@@ -135,7 +138,11 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, data: str | Path | N
         fusion_comparisons={c: _comparisons(m) for c, m in fusion_methods.items()},
         classifiers=classifiers.summary(), timing_s={}, versions=versions(),
         machine={"platform": platform.platform(), "jax_backend": jax.default_backend()},
-        early_intention=early_intention)
+        early_intention=early_intention,
+        data={"source": "simulated kitchen" if data is None else "recorded",
+              "path": None if data is None else str(data),
+              "provenance": None if data is None  # the config holds the world's
+              else json.loads(json.dumps(dataset.provenance, default=str))})
     with timings.timed("report"):
         report.write_report(results._replace(timing_s=timings.rounded()), evaluation,
                             dataset, classifiers, out)

@@ -12,24 +12,30 @@ Layout (every folder optional, at least one present; paths relative to ``root``)
                                         at ``gaze_rate``; empty cells are dropouts; every
                                         file has the same number of rows
     objects/<intention>_<n>.csv         one scene: rows ``object,x,y,z`` (m); an object of
-                                        the scenario without a row was not detected
+                                        the scenario without a row was not detected (a file
+                                        with only the header: no object was)
+    episodes/test/<intention>_<n>/      one multimodal test episode: sentence.wav,
+                                        reach.csv, gaze.csv, objects.csv as above, and
+                                        optionally episode.json (speaker, text, start times)
+    episodes/calibration/<intention>_<n>/   the same, for fitting fusion reliability
+
+(:mod:`jaxintent.data._import_episodes` details the episodes.)
 
 A label is the file stem up to its *last* underscore, which must be followed by the
 repetition number: ``stand_up_0.csv`` is intention ``stand_up``, ``roll_12.wav`` the word
-``roll``. CSV files are comma-separated and may start with one header line. Multimodal
-test and calibration episodes have no folder form: build ``Episodes`` in Python.
+``roll``. CSV files are comma-separated, UTF-8 (a byte-order mark is accepted) and may
+start with one header line.
 """
 
 from __future__ import annotations
 
-import csv
-import math
-import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from jaxintent.data._import_episodes import read_episodes
+from jaxintent.data._recordings import NUMBERED, intention, label, order, read_csv, read_scene
 from jaxintent.data.types import (
     GAZE_RATE,
     SAMPLE_RATE,
@@ -43,8 +49,7 @@ from jaxintent.data.types import (
 from jaxintent.data.wav import read_wav
 from jaxintent.scenario import Scenario
 
-FOLDERS = ("keywords", "noise", "reach", "robot", "gaze", "objects")
-_NUMBERED = re.compile(r"^(?P<label>.+)_(?P<n>\d+)$")
+FOLDERS = ("keywords", "noise", "reach", "robot", "gaze", "objects", "episodes")
 
 
 def from_folders(root: str | Path, scenario: Scenario, *, tracker_rate: float = TRACKER_RATE,
@@ -54,21 +59,21 @@ def from_folders(root: str | Path, scenario: Scenario, *, tracker_rate: float = 
 
     Args:
       root: the folder holding ``keywords/``, ``noise/``, ``reach/``, ``robot/``,
-        ``gaze/`` and ``objects/`` (any of them).
+        ``gaze/``, ``objects/`` and ``episodes/`` (any of them).
       scenario: the scenario the intention and object names must belong to.
       tracker_rate: Hz of the wrist samples in ``reach/``.
       gaze_rate: Hz of the eye-tracker samples in ``gaze/``.
       provenance: notes for the manifest; ``imported_from`` (``root``) is added.
 
     Returns:
-      A ``Dataset`` with the parts whose folders exist (no test or calibration episodes).
+      A ``Dataset`` with the parts whose folders exist.
       Noise recordings of different lengths are cut to the shortest, as ``load`` does.
 
     Raises:
       ValueError: naming the file (and line) for a missing or empty folder, a file name
         without ``_<n>``, an unknown intention or object, a bad WAV, a CSV row with the
-        wrong number of values or a non-finite trajectory, or a reach without its robot
-        demonstration.
+        wrong number of values or a non-finite trajectory, a reach without its robot
+        demonstration, an empty objects file, or a malformed episode folder.
     """
     root = Path(root)
     if not root.is_dir():
@@ -87,12 +92,15 @@ def from_folders(root: str | Path, scenario: Scenario, *, tracker_rate: float = 
     if "robot" in present and "reach" not in present:
         raise ValueError(f"{root / 'robot'}: found, but no {root / 'reach'}; robot "
                          "demonstrations are paired with reaches by file name")
+    episodes = (read_episodes(root, scenario, tracker_rate=tracker_rate, gaze_rate=gaze_rate)
+                if "episodes" in present else {})
     return Dataset(
         scenario=scenario,
         keywords=_keywords(root, scenario) if "keywords" in present else None,
         gesture=_reaches(root, scenario, tracker_rate) if "reach" in present else None,
         gaze=_gaze(root, scenario, gaze_rate) if "gaze" in present else None,
         objects=_objects(root, scenario) if "objects" in present else None,
+        episodes=episodes.get("episodes"), calibration=episodes.get("calibration"),
         provenance={"imported_from": str(root), **(provenance or {})},
     )
 
@@ -111,28 +119,7 @@ def _files(folder: Path, suffix: str) -> list[Path]:
                          f"({len(other)} other entries found)")
     if not files:
         raise ValueError(f"{folder}: the folder holds no {suffix} files")
-    return sorted(files, key=_order)
-
-
-def _order(p: Path):
-    m = _NUMBERED.match(p.stem)
-    return (m["label"], int(m["n"]), p.name) if m else (p.stem, -1, p.name)
-
-
-def _label(p: Path, what: str) -> str:
-    m = _NUMBERED.match(p.stem)
-    if m is None:
-        raise ValueError(f"{p}: expected a file name <{what}>_<n>{p.suffix} (the repetition "
-                         f"number after the last underscore), e.g. stand_up_0{p.suffix}")
-    return m["label"]
-
-
-def _intention(p: Path, scenario: Scenario) -> int:
-    name = _label(p, "intention")
-    try:
-        return scenario.intention_index(name)
-    except ValueError as e:
-        raise ValueError(f"{p}: {e} (file names are <intention>_<n>{p.suffix})") from None
+    return sorted(files, key=order)
 
 
 # --- speech ---------------------------------------------------------------------------
@@ -153,7 +140,7 @@ def _keywords(root: Path, scenario: Scenario) -> KeywordClips:
     audio, words, who = [], [], []
     for speaker in speakers:
         for p in _files(speaker, ".wav"):
-            word = _label(p, "word")
+            word = label(p, "word")
             if word in said and word not in scenario.keywords + scenario.unknown_words:
                 raise ValueError(f"{p}: {word!r} is an intention; name keyword clips by the "
                                  f"word spoken, here {said[word]!r} ({said[word]}_<n>.wav)")
@@ -172,7 +159,7 @@ def _keywords(root: Path, scenario: Scenario) -> KeywordClips:
                 raise ValueError(f"{p}: noise recordings must last at least 1 s "
                                  f"({SAMPLE_RATE} samples), got {len(a)} samples")
             noise.append(a)
-            m = _NUMBERED.match(p.stem)
+            m = NUMBERED.match(p.stem)
             kinds.append(m["label"] if m else p.stem)
     length = min((len(a) for a in noise), default=SAMPLE_RATE)
     return KeywordClips(
@@ -181,64 +168,6 @@ def _keywords(root: Path, scenario: Scenario) -> KeywordClips:
         noise=(np.stack([a[:length] for a in noise]) if noise
                else np.zeros((0, SAMPLE_RATE), np.int16)),
         noise_kinds=np.asarray(kinds, dtype=str))
-
-
-# --- CSV recordings -------------------------------------------------------------------
-
-def _read_csv(path: Path, columns: tuple[str, ...], *, dropouts: bool) -> np.ndarray:
-    """[T, len(columns)] float64 from a comma-separated file with an optional header line.
-
-    Empty cells are NaN, allowed only with ``dropouts``; inf is always an error. Errors name
-    the file, the line (1-based, as an editor counts) and the column.
-    """
-    rows: list[list[float]] = []
-    header = False
-    with path.open(newline="") as f:
-        for line, cells in enumerate(csv.reader(f), start=1):
-            if _blank(cells):
-                continue
-            if len(cells) != len(columns):
-                raise ValueError(f"{path}, line {line}: expected {len(columns)} values "
-                                 f"({', '.join(columns)}), got {len(cells)}")
-            if not rows and not header and _is_header(cells):
-                header = True
-                continue
-            bad = [i for i, c in enumerate(cells) if not _is_value(c)]
-            if bad:
-                raise ValueError(f"{path}, line {line}, column {columns[bad[0]]}: "
-                                 f"{cells[bad[0]].strip()!r} is not a number")
-            values = [float(c) if c.strip() else math.nan for c in cells]
-            for i, v in enumerate(values):
-                if math.isinf(v) or (math.isnan(v) and not dropouts):
-                    hint = ("mark dropouts with an empty cell or NaN" if dropouts else
-                            "trajectories must be finite (interpolate tracker dropouts first)")
-                    what = repr(cells[i].strip()) if cells[i].strip() else "an empty cell"
-                    raise ValueError(f"{path}, line {line}, column {columns[i]}: {what} is "
-                                     f"not finite; {hint}")
-            rows.append(values)
-    if len(rows) < 2:
-        raise ValueError(f"{path}: expected at least 2 rows of {', '.join(columns)}, got "
-                         f"{len(rows)}")
-    return np.asarray(rows, dtype=np.float64)
-
-
-def _blank(cells: list[str]) -> bool:
-    """An empty line; a line of empty cells (",,,") is a row of dropouts, not blank."""
-    return not cells or (len(cells) == 1 and not cells[0].strip())
-
-
-def _is_header(cells: list[str]) -> bool:
-    """Column names: no cell empty, none a number."""
-    return all(c.strip() and not _is_value(c) for c in cells)
-
-
-def _is_value(cell: str) -> bool:
-    """A number, or empty (a dropout)."""
-    try:
-        float(cell)
-    except ValueError:
-        return not cell.strip()
-    return True
 
 
 def _reaches(root: Path, scenario: Scenario, rate: float) -> Reaches:
@@ -256,19 +185,19 @@ def _reaches(root: Path, scenario: Scenario, rate: float) -> Reaches:
     if missing:
         raise ValueError(f"{missing[0]}: no robot/{missing[0].name}; every training reach "
                          "needs its robot demonstration (7 joint angles per row)")
-    labels = np.asarray([_intention(p, scenario) for p in reach], np.int32)
+    labels = np.asarray([intention(p, scenario) for p in reach], np.int32)
     return Reaches(
-        human=tuple(_read_csv(p, ("x", "y", "z"), dropouts=False) for p in reach),
-        robot=tuple(_read_csv(robot[p.name], tuple(f"q{i}" for i in range(1, 8)),
+        human=tuple(read_csv(p, ("x", "y", "z"), dropouts=False) for p in reach),
+        robot=tuple(read_csv(robot[p.name], tuple(f"q{i}" for i in range(1, 8)),
                               dropouts=False) for p in reach),
         labels=labels, sample_rate=float(rate))
 
 
 def _gaze(root: Path, scenario: Scenario, rate: float) -> GazeRecordings:
     files = _files(root / "gaze", ".csv")
-    labels = np.asarray([_intention(p, scenario) for p in files], np.int32)
+    labels = np.asarray([intention(p, scenario) for p in files], np.int32)
     columns = ("dx", "dy", "dz", "eye_x", "eye_y", "eye_z")
-    streams = [_read_csv(p, columns, dropouts=True) for p in files]
+    streams = [read_csv(p, columns, dropouts=True) for p in files]
     for p, s in zip(files, streams, strict=True):
         if len(s) != len(streams[0]):
             raise ValueError(f"{p}: {len(s)} rows, but {files[0]} has {len(streams[0])}; "
@@ -281,33 +210,7 @@ def _gaze(root: Path, scenario: Scenario, rate: float) -> GazeRecordings:
 
 def _objects(root: Path, scenario: Scenario) -> ObjectPlacements:
     files = _files(root / "objects", ".csv")
-    index = {name: i for i, name in enumerate(scenario.objects)}
-    positions = np.zeros((len(files), len(index), 3))
-    present = np.zeros((len(files), len(index)), bool)
-    for n, p in enumerate(files):
-        header = False
-        with p.open(newline="") as f:
-            for line, cells in enumerate(csv.reader(f), start=1):
-                if _blank(cells):
-                    continue
-                if len(cells) != 4:
-                    raise ValueError(f"{p}, line {line}: expected 4 values (object, x, y, z), "
-                                     f"got {len(cells)}")
-                name, numbers = cells[0].strip(), all(_is_value(c) for c in cells[1:])
-                if name not in index and not header and not present[n].any() and _is_header(
-                        cells):
-                    header = True
-                    continue
-                if name not in index:
-                    raise ValueError(f"{p}, line {line}: unknown object {name!r}; this "
-                                     f"scenario has {list(scenario.objects)}")
-                if present[n, index[name]]:
-                    raise ValueError(f"{p}, line {line}: object {name!r} is listed twice")
-                xyz = [float(c) if numbers and c.strip() else math.nan for c in cells[1:]]
-                if not all(math.isfinite(v) for v in xyz):
-                    raise ValueError(f"{p}, line {line}: expected a finite position x, y, z "
-                                     f"(m) for {name!r}, got {[c.strip() for c in cells[1:]]} "
-                                     "(leave an undetected object out instead)")
-                positions[n, index[name]], present[n, index[name]] = xyz, True
-    labels = np.asarray([_intention(p, scenario) for p in files], np.int32)
-    return ObjectPlacements(positions=positions, present=present, labels=labels)
+    scenes = [read_scene(p, scenario) for p in files]
+    labels = np.asarray([intention(p, scenario) for p in files], np.int32)
+    return ObjectPlacements(positions=np.stack([xyz for xyz, _ in scenes]),
+                            present=np.stack([seen for _, seen in scenes]), labels=labels)

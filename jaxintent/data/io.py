@@ -209,5 +209,7 @@ def summary(d: Dataset) -> str:
     for field, folder in EPISODE_SPLITS.items():
         e = getattr(d, field)
         if e is not None:
-            lines.append(f"{folder}: {len(e.labels)} multimodal episodes")
+            timeline = ("synchronous timeline, every stream ending with the reach"
+                        if e.clock is None else "start times on the episode clock")
+            lines.append(f"{folder}: {len(e.labels)} multimodal episodes ({timeline})")
     return "\n".join(lines)

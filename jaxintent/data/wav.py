@@ -33,7 +33,11 @@ def read_wav(path: str | Path, *, sample_rate: int = SAMPLE_RATE) -> np.ndarray:
                                              w.getframerate(), w.getnframes())
             data = w.readframes(frames)
     except (wave.Error, EOFError) as e:
-        raise ValueError(f"{path}: not a readable PCM WAV file ({e})") from None
+        # EOFError carries no message: the file ends inside its RIFF header.
+        reason = str(e) or ("the file is empty" if path.stat().st_size == 0 else
+                            f"the file ends inside its header, after {path.stat().st_size} "
+                            "bytes")
+        raise ValueError(f"{path}: not a readable PCM WAV file ({reason})") from None
     if channels != 1:
         raise ValueError(f"{path}: expected mono audio, got {channels} channels "
                          "(mix down to one channel first)")

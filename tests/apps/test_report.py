@@ -162,3 +162,31 @@ def test_report_markdown_captions_every_figure():
     for f in FIGURES:
         image = lines.index(f"![{f}]({f})")
         assert lines[image + 2] == f"*{report.CAPTIONS[f]}*"
+
+
+def _header_of(n_per_intention, data):
+    labels, evaluation = _evaluation(n_per_intention)
+    speech = {"model": "res8-narrow", "speakers": {"test": 1}, "keyword_test_accuracy": 0.1,
+              "dev_accuracy": 0.1, "best_epoch": 0, "epochs": 2}
+    results = SimpleNamespace(
+        labels=labels, intentions=INTENTIONS, all_fused=evaluation.metrics[-1], data=data,
+        timing_s={"data": 1.0, "total": 3.0}, config={"seed": 0}, versions={"jax": "x"},
+        machine={"jax_backend": "cpu", "platform": "p"}, classifiers={"speech": speech})
+    return report._header(results)
+
+
+def test_a_smoke_sized_report_says_first_that_its_numbers_mean_nothing():
+    small = _header_of(2, {"source": "simulated kitchen"})
+    assert small[2].startswith("> **A run this small measures nothing.** 18 test episodes "
+                               "(2 per intention)")
+    assert "the fused accuracy's 95 % interval alone spans" in small[2]
+    assert not any("measures nothing" in line for line in _header_of(10, None))
+    assert any("jaxintent's source repository, not in the installed package" in line
+               for line in small)
+
+
+def test_a_report_on_recordings_names_them_and_not_the_simulation():
+    mine = _header_of(10, {"source": "recorded", "path": "data/mine"})
+    text = "\n".join(mine)
+    assert "on **your recordings** (`data/mine`)" in text
+    assert "simulated kitchen" not in text and "results/diagnosis" not in text

@@ -233,6 +233,17 @@ def test_truncated_wav(saved):
     assert str(clip) in str(e.value)
 
 
+@pytest.mark.parametrize("keep, reason", [
+    (0, "the file is empty"), (30, "the file ends inside its header, after 30 bytes")])
+def test_a_wav_cut_inside_its_header_says_so(tmp_path, keep, reason):
+    path = tmp_path / "clip.wav"
+    data.write_wav(path, np.zeros(16000, np.int16))
+    path.write_bytes(path.read_bytes()[:keep])
+    with pytest.raises(ValueError) as e:
+        data.read_wav(path)
+    assert str(e.value) == f"{path}: not a readable PCM WAV file ({reason})"
+
+
 def edit_npz(path, **changes):
     with np.load(path) as z:
         arrays = {k: z[k] for k in z.files}

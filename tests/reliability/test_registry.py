@@ -125,7 +125,9 @@ def test_a_sixth_method_runs_through_fit_fuse_replay_and_the_gate(shared, tmp_pa
 
 @pytest.mark.slow
 def test_a_sixth_method_runs_through_the_main_job(shared, tmp_path):
-    config = load_config("smoke")
+    # Only fusion on clean outputs matters here: one epoch, no degraded conditions.
+    config = load_config("smoke", ["speech.epochs=1", "reliability_conditions={}",
+                                   "reliability_mixed={}"])
     config.reliability.methods = ("weighted", "shared")
     results = reproduce.run(config, tmp_path, progress=False)
     for condition, methods in results.fusion_methods.items():

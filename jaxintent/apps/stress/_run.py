@@ -107,7 +107,7 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, progress: bool = Tru
 
     check_config(config)
     out = Path(out)
-    timings = Timings()
+    timings = Timings(announce=progress)
     scenario = Scenario.from_dict(config.scenario.to_dict())
     with timings.timed("train"):
         dataset = world_lib.generate(config, progress=progress)
