@@ -1,4 +1,4 @@
-"""The Modality interface: a fifth modality, defined here, runs through the whole main job.
+"""The Modality interface: a fifth modality, defined here, for the whole main job.
 
 "Pointing" reads the direction of the reach in the table plane a little after it starts
 (from the wrist's first sample towards its sample at 40 % of the reach) and compares it
@@ -7,7 +7,6 @@ library knows it; registering it is all it takes.
 """
 
 import functools
-import json
 from typing import NamedTuple
 
 import jax
@@ -17,8 +16,6 @@ import pytest
 from ml_collections import config_dict
 
 from jaxintent import checkpoint, modality
-from jaxintent.apps import reproduce
-from jaxintent.config import load_config
 from jaxintent.pipeline import registry
 
 FORMAT = "tests.pointing/1"
@@ -81,22 +78,5 @@ def test_checkpoints_round_trip(tmp_path):
         checkpoint.load(PointingParams, tmp_path / "p.npz", format="other/1")
 
 
-@pytest.mark.slow
-def test_a_fifth_modality_runs_through_the_main_job(tmp_path):
-    with registry.registered(POINTING):
-        # Only the modalities matter here: no learned fusion, no degraded conditions.
-        config = load_config("smoke", ["speech.epochs=1", "reliability.methods=()",
-                                       "reliability_conditions={}", "reliability_mixed={}"])
-        assert "pointing" in config
-        results = reproduce.run(config, tmp_path, progress=False)
-    assert results.modalities == ("speech", "gesture", "gaze", "objects", "pointing")
-    assert len(results.subsets) == 31
-    on_disk = json.loads((tmp_path / "results.json").read_text())
-    assert len(on_disk["subsets"]) == 31 and on_disk["subsets"][4]["modalities"] == [
-        "pointing"]
-    assert on_disk["claims"]["combinations"] == 26
-    pointing = results.subsets[4]
-    assert pointing.accuracy > 1.5 / 9  # a real cue: better than chance on the smoke world
-    assert "pointing" in (tmp_path / "report.md").read_text()
-    outputs = np.load(tmp_path / "outputs" / "clean-episodes.npz")
-    assert outputs["log_probs"].shape[1] == 5
+# The fifth modality runs through the main job in tests/test_scenario.py, on a scenario of
+# four intentions (one end-to-end run for both).

@@ -14,8 +14,10 @@ from jaxintent import cli, data, gesture, pipeline
 from jaxintent.config import load_config, load_scenario
 from jaxintent.configs import kitchen
 from jaxintent.data.coverage import check_coverage, coverage
+from jaxintent.pipeline import registry
 from jaxintent.scenario import COVERAGE_FIX, Scenario
 from tests.helpers import SMALLEST
+from tests.test_modality import POINTING
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "scenarios.md"
@@ -277,19 +279,28 @@ def test_one_demonstration_is_too_few():
 # --- the smoke job on four intentions --------------------------------------------------
 
 @pytest.mark.slow
-def test_the_smoke_job_on_four_intentions(my_scenario, tmp_path):
+def test_the_smoke_job_on_four_intentions_with_a_fifth_modality(my_scenario, tmp_path):
+    """What a researcher extends, both at once (one end-to-end run, for CI's time): a
+    scenario of four intentions, and the fifth modality of tests/test_modality.py, which
+    nothing in the library knows."""
     out = tmp_path / "run"
     args = ["reproduce", "--config", "smoke", "--scenario", str(my_scenario), "--out", str(out),
             "--quiet"]
-    assert cli.main(args + [a for s in SMALLEST for a in ("--set", s)]) == 0
+    with registry.registered(POINTING):
+        assert cli.main(args + [a for s in SMALLEST for a in ("--set", s)]) == 0
     results = json.loads((out / "results.json").read_text())
     assert results["intentions"] == list(FOUR)
     assert [i["name"] for i in results["config"]["scenario"]["intentions"]] == list(FOUR)
     assert sorted(set(results["labels"])) == [0, 1, 2, 3]
-    assert len(results["subsets"]) == 15
+    assert results["modalities"] == ["speech", "gesture", "gaze", "objects", "pointing"]
+    assert len(results["subsets"]) == 31 and results["subsets"][4]["modalities"] == [
+        "pointing"]
+    assert results["claims"]["combinations"] == 26
     for s in results["subsets"]:
         assert np.shape(s["confusion"]) == (4, 4)
         assert np.sum(s["confusion"]) == len(results["labels"]) == 4 * 2
+    assert results["subsets"][4]["accuracy"] > 1.5 / 4  # a real cue: better than chance
     outputs = data.load_outputs(out / "outputs" / "clean-episodes.npz")
-    assert outputs.log_probs.shape == (8, 4, 4)  # episodes, modalities, intentions
+    assert outputs.log_probs.shape == (8, 5, 4)  # episodes, modalities, intentions
     assert (out / "confusion.png").stat().st_size > 1000
+    assert "pointing" in (out / "report.md").read_text()

@@ -1,9 +1,10 @@
 """Training, calibration and test data share no voice, noise recording or seed stream.
 
 Checked on data generated from every shipped config, shrunken only in sizes that no voice
-depends on (repetitions, recordings per intention, noise length), never in a voice list or
-the speaker counts. The calibration and test speakers are a random, gender-stratified
-split of one held-out pool, redrawn per seed and per stress replicate.
+depends on (repetitions, styles, training sentences, recordings per intention, noise
+length), never in a voice list or the speaker counts. The calibration and test speakers
+are a random, gender-stratified split of one held-out pool, redrawn per seed and per
+stress replicate.
 """
 
 import itertools
@@ -16,8 +17,11 @@ from jaxintent.config import load_config
 from jaxintent.world import speech as world_speech
 
 CONFIGS = ("default", "paper", "smoke", "stress")
+# A keyword speaker's styles keep its voice variant, and sentence windows come from the
+# same speakers: neither changes who speaks.
 SHRINK = [
-    "world.speech.repetitions=1", "world.speech.noise_per_kind=1",
+    "world.speech.repetitions=1", "world.speech.styles_per_speaker=1",
+    "world.speech.training_sentences=0", "world.speech.noise_per_kind=1",
     "world.speech.noise_seconds=3.0",
     "world.episodes_per_intention=1", "world.calibration_episodes_per_intention=1",
     "world.gaze.recordings_per_intention=1", "world.objects.placements_per_intention=1",
