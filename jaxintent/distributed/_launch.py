@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import codecs
 import os
+import re
 import selectors
 import socket
 import subprocess
@@ -25,6 +26,10 @@ from jaxintent.distributed._runtime import (
 _GRACE_S = 5.0
 # Gloo's C++ connection messages, printed on standard output: not the command's output.
 _GLOO = "[Gloo] "
+# The second half of gloo's connection message ("[Gloo] Rank 0 is connected to 1 peer
+# ranks. Expected number of connected peer ranks is : 1"), which arrives on its own when a
+# line of the command's output lands inside the message.
+_GLOO_TAIL = re.compile(r"Expected number of connected peer ranks is : \d+(\n|$)")
 
 
 def free_port() -> int:
@@ -163,7 +168,8 @@ class _Stream:
         """Moves each finished gloo message in process 0's standard output to ``stderr``
         and returns the rest. Gloo and Python write the same descriptor, so a message
         can land inside a line of the command's (``print`` writes the text and its
-        newline apart): ``4[Gloo] Rank 0 is connected…\\n\\n`` leaves ``4\\n``."""
+        newline apart): ``4[Gloo] Rank 0 is connected…\\n\\n`` leaves ``4\\n``; a line
+        can also land inside the message, which then ends apart (``_GLOO_TAIL``)."""
         while (start := text.find(_GLOO)) >= 0:
             end = text.find("\n", start)
             if end < 0 and not final:
@@ -171,6 +177,11 @@ class _Stream:
             end = len(text) if end < 0 else end
             self._to_stderr(text[start:end])
             text = text[:start] + text[end + 1:]
+        while (tail := _GLOO_TAIL.search(text)) and (tail[1] or final):
+            self._to_stderr(tail[0].rstrip("\n"))
+            # Inside a line of the command's, the head took that line's newline with it.
+            within = tail.start() > 0 and text[tail.start() - 1] != "\n"
+            text = text[:tail.start()] + (tail[1] if within else "") + text[tail.end():]
         return text
 
     def _to_stderr(self, line: str) -> None:

@@ -87,6 +87,24 @@ def test_a_gloo_message_inside_a_line_of_process_0_goes_to_stderr(cut):
                               "[rank 0] [Gloo] unfinished\n")
 
 
+@pytest.mark.parametrize("cut", [1, 3, 9, 200])
+def test_a_line_of_process_0_inside_a_gloo_message_leaves_none_of_it_in_stdout(cut):
+    # gloo's message in two writes, print()'s newline between them.
+    stream = ("4" + _launch_module._GLOO + "Rank 0 is connected to 1 peer ranks. " + "\n"
+              + "Expected number of connected peer ranks is : 1\n" + "done\n"
+              + "Expected number of connected peer ranks is : 1").encode()
+    out, err = io.StringIO(), io.StringIO()
+    sink = _launch_module._Stream(0, True, out, err)
+    for i in range(0, len(stream), cut):
+        sink.write(stream[i:i + cut])
+    sink.write(b"")
+    assert out.getvalue() == "4\ndone\n"
+    assert err.getvalue() == (
+        "[rank 0] [Gloo] Rank 0 is connected to 1 peer ranks. \n"
+        "[rank 0] Expected number of connected peer ranks is : 1\n"
+        "[rank 0] Expected number of connected peer ranks is : 1\n")
+
+
 def _by_hand(rank, count, port, mode="die", timeout_s=5):
     """One process started with the variables a cluster manager would set."""
     env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONPATH=str(ROOT),
