@@ -31,6 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from jaxintent.data import _csv
 from jaxintent.validation import first_problem
 
 RESERVED = ("episode", "modality", "label")
@@ -53,7 +54,7 @@ class Table(NamedTuple):
 def is_outputs_csv(path: Path) -> bool:
     """Whether the CSV ``path``'s header names an ``episode`` column (the long form)."""
     try:
-        header = next(csv.reader(io.StringIO(_text(path), newline="")), [])
+        _, header = next(_csv.records(path), (0, []))
     except ValueError:
         return False
     return "episode" in (h.strip().lower() for h in header)
@@ -65,25 +66,14 @@ def read(path: Path) -> Table:
     Raises:
       ValueError: naming the file and the line and column of the first problem.
     """
-    reader = csv.reader(io.StringIO(_text(path), newline=""))
-    try:
-        header = [h.strip() for h in next(reader)]
-    except StopIteration:
-        raise ValueError(f"{path}: empty file") from None
+    header, rows = _csv.table(path)
     columns = _columns(path, header)
     intentions = tuple(header[c] for c in columns.intentions)
     episodes: dict[str, int] = {}
     modalities: dict[str, int] = {}
     cells: dict[tuple[int, int], tuple[int, list[str], list[str]]] = {}
     labels: dict[int, tuple[str, int]] = {}
-    for record in _records(reader, path):
-        line = reader.line_num
-        record = [r.strip() for r in record]
-        if not any(record):
-            continue
-        if len(record) != len(header):
-            raise ValueError(f"{path}: line {line} has {len(record)} fields, the header "
-                             f"has {len(header)}")
+    for line, record in rows:
         name = {k: record[c] for k, c in columns.reserved.items()}
         for k in RESERVED:
             if not name[k]:
@@ -250,26 +240,9 @@ def _shortest(log_probs: np.ndarray) -> np.ndarray:
     return out.reshape(np.shape(log_probs))
 
 
-def _records(reader, path: Path):
-    try:
-        yield from reader
-    except csv.Error as e:  # a field beyond the csv module's size limit
-        raise ValueError(f"{path}: line {reader.line_num}: not readable as CSV ({e})") from None
-
-
 def _number(v: str, path: Path, line: int, column: str) -> float:
     try:
         return float(v)
     except ValueError:
         raise ValueError(f"{path}: expected a number; {v!r} at line {line}, column "
                          f"{column!r}") from None
-
-
-def _text(path: Path) -> str:
-    try:
-        # utf-8-sig: spreadsheet programs begin their CSV with a byte-order mark.
-        return path.read_bytes().decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        raise ValueError(f"{path}: not UTF-8 text ({e.reason} at byte {e.start})") from None
-    except OSError as e:
-        raise ValueError(f"{path}: cannot read ({e.strerror})") from None

@@ -8,14 +8,13 @@ the line (1-based, as an editor counts) and the column.
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 import re
 from pathlib import Path
 
 import numpy as np
 
+from jaxintent.data import _csv
 from jaxintent.scenario import Scenario
 
 NUMBERED = re.compile(r"^(?P<label>.+)_(?P<n>\d+)$")
@@ -81,16 +80,8 @@ def read_csv(path: Path, columns: tuple[str, ...], *, dropouts: bool) -> np.ndar
 
 
 def _csv_lines(path: Path) -> list[tuple[int, list[str]]]:
-    """``(line, cells)`` of every non-blank line (1-based, as an editor counts).
-
-    A UTF-8 byte-order mark, as spreadsheet programs write, is accepted.
-    """
-    try:
-        text = path.read_bytes().decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        raise ValueError(f"{path}: not UTF-8 text ({e.reason} at byte {e.start})") from None
-    lines = enumerate(csv.reader(io.StringIO(text, newline="")), start=1)
-    return [(line, cells) for line, cells in lines if not _blank(cells)]
+    """``(line, cells)`` of every non-blank line (1-based, as an editor counts)."""
+    return [(line, cells) for line, cells in _csv.records(path) if not _blank(cells)]
 
 
 def _blank(cells: list[str]) -> bool:

@@ -24,13 +24,11 @@ table per episode: name the episode to fuse (``--episode``); its label is not re
 
 from __future__ import annotations
 
-import csv
-import io
 from pathlib import Path
 
 import numpy as np
 
-from jaxintent.data import _outputs_csv
+from jaxintent.data import _csv, _outputs_csv
 from jaxintent.data._json import read_json
 from jaxintent.validation import first_problem
 
@@ -135,16 +133,7 @@ def _number(v, path: Path, modality: str, intention: str) -> float:
 
 
 def _read_csv(path: Path) -> list[tuple[str, dict]]:
-    try:
-        # utf-8-sig: spreadsheet programs begin their CSV with a byte-order mark.
-        text = path.read_bytes().decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        raise ValueError(f"{path}: not UTF-8 text ({e.reason} at byte {e.start})") from None
-    reader = csv.reader(io.StringIO(text, newline=""))
-    try:
-        header = [h.strip() for h in next(reader)]
-    except StopIteration:
-        raise ValueError(f"{path}: empty file") from None
+    header, records = _csv.table(path)
     if len(header) < 2 or header[0].lower() != "modality":
         raise ValueError(f"{path}: the header must be 'modality,<intention>,...', got "
                          f"{','.join(header)!r}")
@@ -157,16 +146,8 @@ def _read_csv(path: Path) -> list[tuple[str, dict]]:
                              f"(columns {seen[name]} and {column}); each intention "
                              "needs exactly one column")
         seen[name] = column
-    rows = []
-    for line, record in enumerate(reader, start=2):
-        record = [r.strip() for r in record]
-        if not any(record):
-            continue
-        if len(record) != len(header):
-            raise ValueError(f"{path}: line {line} has {len(record)} fields, the header "
-                             f"has {len(header)}")
-        rows.append((record[0], dict(zip(header[1:], record[1:], strict=True))))
-    return rows
+    return [(record[0], dict(zip(header[1:], record[1:], strict=True)))
+            for _, record in records]
 
 
 def _read_json(path: Path) -> list[tuple[str, dict]]:

@@ -72,16 +72,23 @@ def test_a_process_arriving_late_at_a_collective_is_waited_for():
     assert out.split() == ["4"]  # [0, 1] + [1, 2], printed by rank 0 only
 
 
-@pytest.mark.parametrize("cut", [1, 3, 9, 200])
-def test_a_gloo_message_inside_a_line_of_process_0_goes_to_stderr(cut):
-    # Seen in a run: print() wrote "4", gloo its line, then print() the newline.
-    stream = ("4" + _launch_module._GLOO + "Rank 0 is connected to 1 peer ranks.\n\n"
-              + "done\n" + _launch_module._GLOO + "unfinished").encode()
+def _fed_to_process_0(stream: bytes, cut: int):
+    """What process 0's standard output ``stream``, arriving in ``cut``-byte chunks, leaves
+    on the launcher's stdout and stderr."""
     out, err = io.StringIO(), io.StringIO()
     sink = _launch_module._Stream(0, True, out, err)
     for i in range(0, len(stream), cut):
         sink.write(stream[i:i + cut])
     sink.write(b"")
+    return out, err
+
+
+@pytest.mark.parametrize("cut", [1, 3, 9, 200])
+def test_a_gloo_message_inside_a_line_of_process_0_goes_to_stderr(cut):
+    # Seen in a run: print() wrote "4", gloo its line, then print() the newline.
+    stream = ("4" + _launch_module._GLOO + "Rank 0 is connected to 1 peer ranks.\n\n"
+              + "done\n" + _launch_module._GLOO + "unfinished").encode()
+    out, err = _fed_to_process_0(stream, cut)
     assert out.getvalue() == "4\ndone\n"
     assert err.getvalue() == ("[rank 0] [Gloo] Rank 0 is connected to 1 peer ranks.\n"
                               "[rank 0] [Gloo] unfinished\n")
@@ -93,11 +100,7 @@ def test_a_line_of_process_0_inside_a_gloo_message_leaves_none_of_it_in_stdout(c
     stream = ("4" + _launch_module._GLOO + "Rank 0 is connected to 1 peer ranks. " + "\n"
               + "Expected number of connected peer ranks is : 1\n" + "done\n"
               + "Expected number of connected peer ranks is : 1").encode()
-    out, err = io.StringIO(), io.StringIO()
-    sink = _launch_module._Stream(0, True, out, err)
-    for i in range(0, len(stream), cut):
-        sink.write(stream[i:i + cut])
-    sink.write(b"")
+    out, err = _fed_to_process_0(stream, cut)
     assert out.getvalue() == "4\ndone\n"
     assert err.getvalue() == (
         "[rank 0] [Gloo] Rank 0 is connected to 1 peer ranks. \n"
