@@ -17,8 +17,8 @@ import numpy as np
 
 from jaxintent.data import clock as clock_lib
 from jaxintent.data._import_episodes import GAZE_COLUMNS, INFO
+from jaxintent.data._parts import _safe, _write_wav_file
 from jaxintent.data.types import CLOCK_STREAMS, Dataset, Episodes, ObjectPlacements
-from jaxintent.data.wav import write_wav
 from jaxintent.scenario import Scenario
 
 
@@ -54,11 +54,12 @@ def to_folders(dataset: Dataset, root: str | Path, *, overwrite: bool = False
         numbered = _numbering()
         for audio, word, speaker in zip(k.audio[alone], k.words[alone], k.speakers[alone],
                                         strict=True):
-            speaker = _safe(str(speaker))
-            _wav(root / "keywords" / speaker / f"{numbered((speaker, str(word)))}.wav", audio)
+            speaker = _name(speaker)
+            _write_wav_file(root / "keywords" / speaker / f"{numbered((speaker, str(word)))}.wav",
+                            audio)
         numbered = _numbering()
         for audio, kind in zip(k.noise, k.noise_kinds, strict=True):
-            _wav(root / "noise" / f"{numbered(_safe(str(kind)))}.wav", audio)
+            _write_wav_file(root / "noise" / f"{numbered(_name(kind))}.wav", audio)
         counts |= {"keyword clips": int(alone.sum()), "noise recordings": len(k.noise),
                    "clips cut from sentences left out": int((~alone).sum())}
     if dataset.gesture is not None:
@@ -95,7 +96,7 @@ def _episodes(e: Episodes, folder: Path, scenario: Scenario) -> None:
     gaze_length = clock_lib.lengths(e)["gaze"]
     for i, label in enumerate(np.asarray(e.labels).tolist()):
         d = folder / numbered(names[label])
-        _wav(d / "sentence.wav", e.speech.audio[i])
+        _write_wav_file(d / "sentence.wav", e.speech.audio[i])
         _csv(d / "reach.csv", e.gesture.human[i], ("x", "y", "z"))
         n = int(gaze_length[i])
         _csv(d / "gaze.csv", np.concatenate([e.gaze.directions[i, :n], e.gaze.eye[i, :n]],
@@ -118,14 +119,9 @@ def _numbering():
     return next_name
 
 
-def _safe(name: str) -> str:
-    """A file-name-safe form of an id (letters, digits, '-', '_', '.')."""
-    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name) or "_"
-
-
-def _wav(path: Path, audio: np.ndarray) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    write_wav(path, np.asarray(audio, np.int16))
+def _name(id_) -> str:
+    """A file name for a speaker or noise kind: never empty, which would name the folder."""
+    return _safe(str(id_)) or "_"
 
 
 def _csv(path: Path, values: np.ndarray, columns: tuple[str, ...]) -> None:

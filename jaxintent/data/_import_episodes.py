@@ -93,11 +93,11 @@ def _split(folder: Path, scenario: Scenario, tracker_rate: float, gaze_rate: flo
     if not entries:
         raise ValueError(f"{folder}: the folder holds no episode folders "
                          f"(<intention>_<n>/ with {', '.join(FILES)})")
-    episodes = [_episode(p, scenario) for p in sorted(entries, key=order)]
-    timed = [p for p, e in zip(sorted(entries, key=order), episodes, strict=True)
-             if e["start"] is not None]
+    folders = sorted(entries, key=order)
+    episodes = [_episode(p, scenario) for p in folders]
+    timed = [p for p, e in zip(folders, episodes, strict=True) if e["start"] is not None]
     if timed and len(timed) < len(episodes):
-        untimed = next(p for p, e in zip(sorted(entries, key=order), episodes, strict=True)
+        untimed = next(p for p, e in zip(folders, episodes, strict=True)
                        if e["start"] is None)
         raise ValueError(f"{untimed}: gives no start times, but {timed[0]}/{INFO} does; "
                          "give every episode of a split its start times or none (the "
