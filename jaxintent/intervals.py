@@ -73,6 +73,35 @@ def bootstrap(values, statistic: Callable[[np.ndarray], float] = np.mean, *,
                     f"percentile bootstrap, {resamples} resamples")
 
 
+def bootstrap_rows(values, *, seed: int = 0, resamples: int = RESAMPLES) -> list[Interval]:
+    """``bootstrap(row, seed=seed, resamples=resamples)`` of every row of
+    ``values`` [C, N] (their means' percentile intervals), on one draw of resampled
+    examples shared by all rows.
+
+    ``bootstrap`` draws the same [resamples, N] indices for every series of N
+    values and one seed; called per row it would draw (and gather) them C times. Here
+    they are drawn once, in blocks of the same stream, and each replicate's means of all
+    rows are one product of the examples' counts in it with ``values``: the same
+    intervals to float rounding (a test holds them to ``bootstrap``'s).
+    """
+    x = np.asarray(values, np.float64)
+    rows, n = x.shape
+    columns = np.ascontiguousarray(x.T)  # [N, C]: a BLAS product (x.T itself is 60× slower)
+    rng = np.random.default_rng(seed)
+    replicates = np.empty((resamples, rows))
+    block = max(1, 2**22 // n)  # resamples per block: [block, N] counts of ≤ 32 MB
+    for start in range(0, resamples, block):
+        r = min(block, resamples - start)
+        index = rng.integers(n, size=(r, n)) + n * np.arange(r)[:, None]
+        counts = np.bincount(index.ravel(), minlength=r * n).reshape(r, n)
+        replicates[start:start + r] = counts.astype(np.float64) @ columns / n
+    tail = (1 - LEVEL) / 2
+    low, high = np.quantile(replicates, [tail, 1 - tail], axis=0)
+    return [Interval(float(np.mean(row)), float(lo), float(hi), LEVEL, n,
+                     f"percentile bootstrap, {resamples} resamples")
+            for row, lo, hi in zip(x, low, high, strict=True)]
+
+
 def paired_bootstrap(a, b, *, seed: int = 0, resamples: int = RESAMPLES,
                      level: float = LEVEL) -> Interval:
     """Interval of ``mean(a - b)`` for two per-episode series on the same episodes."""

@@ -117,7 +117,7 @@ def _evaluate(args: argparse.Namespace) -> dict:
     from jax.sharding import Mesh, NamedSharding
     from jax.sharding import PartitionSpec as P
 
-    from jaxintent import distributed, evaluate_subsets_sharded
+    from jaxintent import distributed, evaluate_subsets_sharded, intervals
     from jaxintent.commands.fuse import parse_weights
     from jaxintent.data.outputs import load_outputs
     from jaxintent.fusion import subset_masks
@@ -149,8 +149,8 @@ def _evaluate(args: argparse.Namespace) -> dict:
     found = None
     if args.resamples and distributed.is_main():
         values = _per_example(outputs, weights, summary.correct)  # [Q, S, N]
-        flat = bootstrap_rows(values.reshape(-1, n), seed=args.seed,
-                              resamples=args.resamples)
+        flat = intervals.bootstrap_rows(values.reshape(-1, n), seed=args.seed,
+                                        resamples=args.resamples)
         found = [flat[q * len(names):(q + 1) * len(names)] for q in range(len(INTERVALS))]
     return {
         "file": str(args.outputs), "examples": n, "modalities": list(outputs.modalities),
@@ -205,36 +205,3 @@ def _measure():
                           metrics.score_difference(fused)])
 
     return measure
-
-
-def bootstrap_rows(values, *, seed: int, resamples: int) -> list:
-    """``intervals.bootstrap(row, seed=seed, resamples=resamples)`` of every row of
-    ``values`` [C, N] (their means' percentile intervals), on one draw of resampled
-    examples shared by all rows.
-
-    ``intervals.bootstrap`` draws the same [resamples, N] indices for every series of N
-    values and one seed; called per row it would draw (and gather) them C times. Here
-    they are drawn once, in blocks of the same stream, and each replicate's means of all
-    rows are one product of the examples' counts in it with ``values``: the same
-    intervals to float rounding (a test holds them to ``intervals.bootstrap``'s).
-    """
-    import numpy as np
-
-    from jaxintent import intervals
-
-    x = np.asarray(values, np.float64)
-    rows, n = x.shape
-    columns = np.ascontiguousarray(x.T)  # [N, C]: a BLAS product (x.T itself is 60× slower)
-    rng = np.random.default_rng(seed)
-    replicates = np.empty((resamples, rows))
-    block = max(1, 2**22 // n)  # resamples per block: [block, N] counts of ≤ 32 MB
-    for start in range(0, resamples, block):
-        r = min(block, resamples - start)
-        index = rng.integers(n, size=(r, n)) + n * np.arange(r)[:, None]
-        counts = np.bincount(index.ravel(), minlength=r * n).reshape(r, n)
-        replicates[start:start + r] = counts.astype(np.float64) @ columns / n
-    tail = (1 - intervals.LEVEL) / 2
-    low, high = np.quantile(replicates, [tail, 1 - tail], axis=0)
-    return [intervals.Interval(float(np.mean(row)), float(lo), float(hi), intervals.LEVEL, n,
-                               f"percentile bootstrap, {resamples} resamples")
-            for row, lo, hi in zip(x, low, high, strict=True)]

@@ -25,7 +25,7 @@ def test_the_defaults_are_the_main_jobs():
 def test_bootstrap_rows_is_the_projects_bootstrap_of_each_row(n):
     rng = np.random.default_rng(n)
     values = np.stack([rng.random(n), (rng.random(n) < 0.6).astype(float), rng.normal(size=n)])
-    for row, got in zip(values, evaluate.bootstrap_rows(values, seed=5, resamples=300),
+    for row, got in zip(values, intervals.bootstrap_rows(values, seed=5, resamples=300),
                         strict=True):
         expected = intervals.bootstrap(row, seed=5, resamples=300)
         assert got[3:] == expected[3:]  # level, n, method
