@@ -78,6 +78,19 @@ def _speech(record):
             if r["batch"] in (1, 256) and r.get("ratio_vs_best_torch") is not None]
 
 
+def _training(record):
+    return [(f"`{r['model']}`, batch {r['batch']}", r["ratio_vs_best_torch"])
+            for r in sorted(record["training"], key=lambda r: (r["model"], r["batch"]))
+            if r.get("ratio_vs_best_torch") is not None]
+
+
+def _workflow(name):
+    def measure(record):
+        return [(f"`{r['command']}`", r["wall_s"]) for r in record["runs"]
+                if r["name"] == name and r.get("exit_code") == 0]
+    return measure
+
+
 def _percent(x):
     return fmt.percent(x, "copy bandwidth")
 
@@ -98,6 +111,14 @@ GOALS = (
          _gesture),
     Goal("keyword-spotting inference over PyTorch's best (eager or `torch.compile`)",
          "speech", True, 1.0, fmt.ratio, _speech),
+    Goal("keyword-spotter training step over PyTorch's best, on a CPU", "speech", False,
+         1.0, fmt.ratio, _training),
+    Goal("`jaxintent reproduce`, first run, on a CPU", "workflow", False, 180.0,
+         fmt.seconds, _workflow("first"), at_most=True),
+    Goal("`jaxintent reproduce` reusing the world and classifiers, on a CPU", "workflow",
+         False, 60.0, fmt.seconds, _workflow("reused"), at_most=True),
+    Goal("`jaxintent stress` (1,000 episodes, MuJoCo C) after a `reproduce`, on a CPU",
+         "workflow", False, 90.0, fmt.seconds, _workflow("stress"), at_most=True),
 )
 
 

@@ -24,7 +24,8 @@ from pathlib import Path
 import _common
 
 HERE = Path(__file__).resolve().parent
-SCRIPTS = ("fusion", "online", "svm", "gesture", "speech", "robot", "distributed", "stress")
+SCRIPTS = ("fusion", "online", "svm", "gesture", "speech", "robot", "distributed", "stress",
+           "world", "workflow")
 # Scripts that plan their work by ``--budget SECONDS`` (robot: the whole run; speech: no
 # torch.compile predicted to end past it; svm: no scikit-learn fit predicted to take more
 # than half of what is left): given a --timeout, they get it less a margin for starting

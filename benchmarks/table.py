@@ -36,7 +36,7 @@ END = "<!-- performance table: end -->"
 COMMAND = "python benchmarks/table.py --write-readme"
 # Table order; a benchmark not named here comes after these, by name.
 ORDER = ("fusion", "fusion-profile", "online", "svm", "gesture", "speech", "robot",
-         "robot-handovers", "stress", "distributed")
+         "robot-handovers", "stress", "workflow", "distributed", "world")
 
 
 def device_name(machine: dict) -> str:

@@ -116,6 +116,8 @@ class Modality(NamedTuple):
         Finite in every row; rows whose ``predict_episodes`` availability is False hold
         ``UNAVAILABLE``. ``None``: the modality offers no signals. :func:`check_quality`
         checks the output.
+      checkpoint_suffix: the file suffix of ``save``'s checkpoints (``".npz"``,
+        ``".msgpack"``), for the files of a run's saved classifiers.
     """
 
     name: str
@@ -130,6 +132,7 @@ class Modality(NamedTuple):
     predict_prefix: PrefixFn | None = None
     quality_names: tuple[str, ...] = ()
     quality: QualityFn | None = None
+    checkpoint_suffix: str = ".npz"
 
 
 def quick_fit(fit: Callable[..., Any]) -> FitFn:

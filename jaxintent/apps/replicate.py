@@ -20,6 +20,7 @@ from ml_collections import config_dict
 from jaxintent import intervals
 from jaxintent.apps import paper
 from jaxintent.timing import Timings
+from jaxintent.world.cache import WorldCache
 
 log = logging.getLogger("jaxintent")
 MEASURES = ("accuracy", "nll", "ece", "brier", "aurc", "entropy_mean", "score_difference_mean")
@@ -27,8 +28,11 @@ FUSION_MEASURES = ("accuracy", "nll", "ece", "aurc")
 
 
 def run_seeds(config: config_dict.ConfigDict, out: str | Path, seeds: Sequence[int], *,
-              data: str | Path | None = None, progress: bool = True) -> dict[str, Any]:
-    """Runs the main job once per seed and summarises; returns ``summary.json``'s contents."""
+              data: str | Path | None = None, progress: bool = True,
+              cache: WorldCache | None = None) -> dict[str, Any]:
+    """Runs the main job once per seed and summarises; returns ``summary.json``'s contents
+    (``cache``: where generated world parts are taken from and kept, as for
+    :func:`jaxintent.apps.reproduce.run`)."""
     from jaxintent.apps import reproduce
 
     if len(seeds) < 1 or len(set(seeds)) != len(seeds):
@@ -42,7 +46,7 @@ def run_seeds(config: config_dict.ConfigDict, out: str | Path, seeds: Sequence[i
         log.info("seed %d of %s", seed, list(seeds))
         with timings.timed(f"seed_{seed}"):
             runs.append(reproduce.run(seeded, out / f"seed-{seed}", data=data,
-                                      progress=progress))
+                                      progress=progress, cache=cache))
     result = summarise(runs)
     result["timing_s"] = timings.rounded(total=True)
     out.mkdir(parents=True, exist_ok=True)

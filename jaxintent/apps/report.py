@@ -184,6 +184,9 @@ def _header(results) -> list[str]:
         f"- jax {results.versions.get('jax')} on {results.machine['jax_backend']}, "
         f"{results.machine['platform']}",
         *_speech_line(results.classifiers.get("speech") or {}, data["source"]),
+        *([] if results.classifiers_from is None else [
+            f"- classifiers reused from `{results.classifiers_from}` (trained there on this "
+            "run's inputs), not trained in this run"]),
     ]
 
 

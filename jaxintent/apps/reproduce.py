@@ -27,14 +27,18 @@ from jaxintent.apps import early, paper
 from jaxintent.data.outputs import ClassifierOutputs, save_outputs
 from jaxintent.data.types import Dataset
 from jaxintent.pipeline import (
+    CLASSIFIERS,
     Classifiers,
     SubsetMetrics,
+    classifiers_folder,
     compare_to_reference,
     evaluate_all_subsets,
     predict,
     train,
+    trained,
 )
 from jaxintent.timing import Timings
+from jaxintent.world.cache import WorldCache
 from jaxintent.world.timeline import TIMELINES
 
 __all__ = ["Results", "predict", "run", "train", "versions"]
@@ -67,6 +71,9 @@ class Results(NamedTuple):
     # where the episodes came from: {"source": "simulated kitchen" | "recorded", "path": the
     # dataset directory or None, "provenance": a recorded dataset's own notes or None}
     data: dict[str, Any] | None = None
+    # the classifiers folder they were reused from (``run(classifiers=...)``); None:
+    # trained in this run
+    classifiers_from: str | None = None
 
     @property
     def all_fused(self) -> SubsetMetrics:
@@ -87,7 +94,8 @@ class Results(NamedTuple):
 
 
 def run(config: config_dict.ConfigDict, out: str | Path, *, data: str | Path | None = None,
-        progress: bool = True) -> Results:
+        progress: bool = True, classifiers: str | Path | None = None,
+        cache: WorldCache | None = None) -> Results:
     """Runs the main job and writes its results to ``out``.
 
     Args:
@@ -95,19 +103,28 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, data: str | Path | N
       out: output directory (created; existing files in it are replaced).
       data: a dataset directory to load instead of generating the simulated kitchen.
       progress: progress bars on stderr (messages go to the ``jaxintent`` logger).
+      classifiers: a finished run's folder (or its ``classifiers`` folder) whose
+        classifiers to use instead of training them; refused, naming the differing
+        fields, unless they were trained on this run's inputs
+        (:func:`jaxintent.pipeline.load_classifiers`).
+      cache: where generated world parts are taken from and kept
+        (:mod:`jaxintent.world.cache`); ``None``: generate everything.
 
     Returns:
-      The :class:`Results` (also written as ``results.json``).
+      The :class:`Results` (also written as ``results.json``). The classifiers are saved
+      in ``out/classifiers`` (those of the timeline ablation in
+      ``out/classifiers/ablation-<timeline>``), for ``classifiers=`` of later runs.
     """
     from jaxintent.apps import report
 
     out = Path(out)
     (out / "outputs").mkdir(parents=True, exist_ok=True)
     timings = Timings(announce=progress)
+    reuse = None if classifiers is None else classifiers_folder(classifiers)
     with timings.timed("data"):
-        dataset = _dataset(config, data, progress)
-    classifiers = train(dataset, config, key=jax.random.PRNGKey(config.seed),
-                        progress=progress, timings=timings)
+        dataset = _dataset(config, data, progress, cache)
+    classifiers = trained(config, dataset, out / CLASSIFIERS, data=data, reuse=reuse,
+                          progress=progress, timings=timings)
     with timings.timed("predict"):
         clean = {split: predict(classifiers, getattr(dataset, split), dataset.scenario, config)
                  for split in SPLITS}
@@ -129,7 +146,10 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, data: str | Path | N
     if data is None:  # the simulated world: its other timeline beside it
         with timings.timed("timeline_ablation"):
             other = next(t for t in TIMELINES if t != timeline)
-            early_intention[other] = timeline_ablation(config, classifiers, other)
+            early_intention[other] = timeline_ablation(
+                config, classifiers, other, cache=cache, progress=progress,
+                reuse=None if reuse is None else reuse / f"ablation-{other}",
+                save=out / CLASSIFIERS / f"ablation-{other}")
             _log_early(early_intention[other])
     results = Results(
         config=config.to_dict(), modalities=classifiers.names,
@@ -142,7 +162,8 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, data: str | Path | N
         data={"source": "simulated kitchen" if data is None else "recorded",
               "path": None if data is None else str(data),
               "provenance": None if data is None  # the config holds the world's
-              else json.loads(json.dumps(dataset.provenance, default=str))})
+              else json.loads(json.dumps(dataset.provenance, default=str))},
+        classifiers_from=None if reuse is None else str(reuse))
     with timings.timed("report"):
         report.write_report(results._replace(timing_s=timings.rounded()), evaluation,
                             dataset, classifiers, out)
@@ -162,21 +183,30 @@ def world_timeline(config: config_dict.ConfigDict) -> str:
 
 
 def timeline_ablation(config: config_dict.ConfigDict, classifiers: Classifiers,
-                      timeline: str) -> Any:
+                      timeline: str, *, save: Path, reuse: Path | None = None,
+                      cache: WorldCache | None = None, progress: bool = False) -> Any:
     """The early-intention curves of the same test episodes on another timeline.
 
     The world's parts that depend on the timeline (``jaxintent.world.TIMED_PARTS``: the
     gaze training recordings and the episodes) are generated on ``timeline`` from the
     same seed streams, so the sentences, reaches and scenes are the same recordings and
     only the gaze and the clock differ; the modalities that train on a timed part (gaze)
-    are refitted on it, the others kept.
+    are refitted on it (or taken from ``reuse``, a classifiers folder of an earlier
+    ablation, where it has them: see :func:`trained`) and saved to ``save``, the others
+    kept.
     """
     from jaxintent import world
 
     dataset = world.generate(config, parts=("gaze", "episodes"), timeline=timeline,
-                             progress=False)
+                             progress=False, cache=cache)
     refit = tuple(m for m in classifiers.modalities if m.train_field in world.TIMED_PARTS)
-    fitted = train(dataset, config, key=jax.random.PRNGKey(config.seed), modalities=refit)
+    if reuse is not None:
+        try:
+            reuse = classifiers_folder(reuse)
+        except ValueError:  # a run without an ablation (of recorded data): fit it here
+            reuse = None
+    fitted = trained(config, dataset, save, reuse=reuse, modalities=refit, timeline=timeline,
+                     progress=progress)
     both = classifiers._replace(params={**classifiers.params, **fitted.params})
     final = predict(both, dataset.episodes, dataset.scenario, config)
     curves, _ = early.early_curves(both, dataset.episodes, dataset.scenario, config,
@@ -200,14 +230,14 @@ def _comparisons(methods: dict[str, dict]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def _dataset(config: config_dict.ConfigDict, data: str | Path | None, progress: bool
-             ) -> Dataset:
+def _dataset(config: config_dict.ConfigDict, data: str | Path | None, progress: bool,
+             cache: WorldCache | None) -> Dataset:
     from jaxintent import data as data_lib
     from jaxintent import world
 
     if data is None:
         log.info("generating the simulated kitchen dataset")
-        dataset = world.generate(config, progress=progress)
+        dataset = world.generate(config, progress=progress, cache=cache)
     else:
         log.info("loading %s", data)
         dataset = data_lib.load(data)

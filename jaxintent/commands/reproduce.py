@@ -22,6 +22,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data", type=Path, default=None,
                         help="a dataset directory to use instead of generating the "
                         "simulated kitchen (see README: dataset format)")
+    parser.add_argument("--classifiers", type=Path, default=None, metavar="RUN",
+                        help="use the classifiers a finished run saved (RUN/classifiers) "
+                        "instead of training them, e.g. runs/default; refused, naming the "
+                        "differing fields, unless RUN trained them on this run's inputs "
+                        "(data, seed, classifier config, code)")
     parser.add_argument("--seeds", type=int, default=1, metavar="N",
                         help="run the main job for N seeds (world, training and test all "
                         "reseeded) and write a summary with 95%% intervals across seeds "
@@ -34,6 +39,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from jaxintent.apps import reproduce
     from jaxintent.config import load_config
+    from jaxintent.world.cache import default_cache
 
     try:
         if args.scenario is not None and args.data is not None:
@@ -48,22 +54,29 @@ def run(args: argparse.Namespace) -> int:
         print(f"jaxintent reproduce: --seeds must be at least 1, got {args.seeds}",
               file=sys.stderr)
         return 1
+    if args.classifiers is not None and args.seeds > 1:
+        print("jaxintent reproduce: --classifiers holds the classifiers of one seed; "
+              f"--seeds {args.seeds} trains every seed's own (the world cache still "
+              "reuses the generated worlds)", file=sys.stderr)
+        return 1
     name = Path(str(args.config)).stem
     if args.scenario is not None:
         name = f"{name}-{Path(str(args.scenario)).stem}"
     default = name if args.seeds == 1 else f"{name}-seeds{args.seeds}"
     out = args.out or Path("runs") / default
+    cache = default_cache()
     try:
         check_out(out, args.overwrite, "replace its results")
         if args.seeds == 1:
-            print(summary(reproduce.run(config, out, data=args.data,
-                                        progress=not args.quiet), out))
+            print(summary(reproduce.run(config, out, data=args.data, progress=not args.quiet,
+                                        classifiers=args.classifiers, cache=cache), out))
         else:
             from jaxintent.apps import replicate
 
             first = config.seed if args.first_seed is None else args.first_seed
             result = replicate.run_seeds(config, out, range(first, first + args.seeds),
-                                         data=args.data, progress=not args.quiet)
+                                         data=args.data, progress=not args.quiet,
+                                         cache=cache)
             print(f"{out}: {len(result['seeds'])} seeds, {result['timing_s']['total']:.0f} s; "
                   f"summary in {out / 'summary.md'}")
     except ValueError as e:

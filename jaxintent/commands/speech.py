@@ -33,8 +33,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "probable intention (or the tie), entropy and score "
                              "difference.")
     predict.add_argument("wav", type=Path, metavar="FILE.wav")
-    predict.add_argument("--model", type=Path, default=DEFAULT_MODEL,
-                         help=f"checkpoint from 'speech train' (default: {DEFAULT_MODEL})")
+    which = predict.add_mutually_exclusive_group()
+    which.add_argument("--model", type=Path, default=None,
+                       help=f"checkpoint from 'speech train' (default: {DEFAULT_MODEL})")
+    which.add_argument("--classifiers", type=Path, default=None, metavar="RUN",
+                       help="the keyword spotter a finished run saved (RUN/classifiers), "
+                       "e.g. runs/default after `jaxintent reproduce`")
     predict.add_argument("--json", action="store_true", help="print the result as JSON")
 
 
@@ -90,13 +94,18 @@ def _predict(args) -> int:
     from jaxintent import data, speech
     from jaxintent.commands import _distribution
 
-    model = speech.load(args.model)
+    path = args.model or DEFAULT_MODEL
+    if args.classifiers is not None:
+        from jaxintent.pipeline import checkpoint_file
+
+        path = checkpoint_file(args.classifiers, "speech")
+    model = speech.load(path)
     log_p = speech.predict_log_proba(model, data.read_wav(args.wav))
-    result = {"file": str(args.wav), "model": str(args.model),
+    result = {"file": str(args.wav), "model": str(path),
               **_distribution.summarise(model.intentions, log_p)}
     if args.json:
         print(json.dumps(result, indent=2))
         return 0
-    print(f"{args.wav}: intentions by the {model.name} keyword spotter of {args.model}")
+    print(f"{args.wav}: intentions by the {model.name} keyword spotter of {path}")
     print("\n".join(_distribution.lines(result)))
     return 0

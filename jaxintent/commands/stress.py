@@ -33,6 +33,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         "even before they move, when the streaming fused posterior passes "
                         "an early gate chosen on calibration episodes (stress.json's "
                         "'anticipation', anticipation.png)")
+    parser.add_argument("--classifiers", type=Path, default=None, metavar="RUN",
+                        help="use the classifiers a finished run saved (RUN/classifiers), "
+                        "e.g. runs/default after `jaxintent reproduce`, instead of "
+                        "generating a world and training them; refused, naming the "
+                        "differing fields, unless RUN trained them on this run's inputs")
     parser.add_argument("--out", type=Path, default=None,
                         help="output directory (default: runs/stress-<backend>)")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
@@ -55,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
     from jaxintent import distributed
     from jaxintent.apps import stress
     from jaxintent.config import load_config
+    from jaxintent.world.cache import default_cache
 
     overrides = list(args.overrides)
     if args.episodes is not None:
@@ -75,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
         if backend != "mjx" and distributed.is_main() and distributed.process_count() > 1:
             print("jaxintent stress: only --backend mjx spans processes; with "
                   f"{backend!r} every process simulates every handover", file=sys.stderr)
-        results = stress.run(config, out, progress=not args.quiet and distributed.is_main())
+        results = stress.run(config, out, progress=not args.quiet and distributed.is_main(),
+                             classifiers=args.classifiers, cache=default_cache())
     except ValueError as e:
         print(f"jaxintent stress: {e}", file=sys.stderr)
         return 1

@@ -1,10 +1,12 @@
 """``jaxintent world generate``: write the simulated kitchen dataset to a directory;
-``jaxintent world scenario``: list a scenario's intentions, keywords, locations and objects."""
+``jaxintent world scenario``: list a scenario's intentions, keywords, locations and objects;
+``jaxintent world cache``: where generated world parts are kept, and how much (``--clear``)."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -40,13 +42,27 @@ def configure(parser: argparse.ArgumentParser) -> None:
     add_config_arguments(show, example="scenario.table_height=0.8", scenario=True)
     show.add_argument("--json", action="store_true",
                       help="print the scenario as JSON (the form a dataset's manifest holds)")
+    cache = sub.add_parser(
+        "cache", help="show (or clear) the cache of generated world parts",
+        description="Every command that generates the simulated kitchen (reproduce, "
+        "stress, world generate) keeps each part it generates (keyword clips, reaches, "
+        "gaze, placements, episodes) in a cache folder, under a digest of everything the "
+        "part is computed from (seed, scenario, world config, jaxintent's code and "
+        "library versions), and takes it from there the next time. The folder is "
+        "$JAXINTENT_CACHE, else $XDG_CACHE_HOME/jaxintent or ~/.cache/jaxintent; "
+        "JAXINTENT_CACHE=off turns the cache off. It may be moved or deleted at any time; "
+        "a damaged entry is regenerated.")
+    cache.add_argument("--clear", action="store_true", help="delete every cached part")
 
 
 def run(args: argparse.Namespace) -> int:
     if args.world_command == "scenario":
         return _scenario(args)
+    if args.world_command == "cache":
+        return _cache(args)
     from jaxintent import data, world
     from jaxintent.config import load_config
+    from jaxintent.world.cache import default_cache
 
     try:
         config = load_config(args.config, args.overrides, scenario=args.scenario)
@@ -55,7 +71,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"jaxintent world generate: {e}", file=sys.stderr)
         return 1
     t0 = time.perf_counter()
-    dataset = world.generate(config, seed=args.seed, progress=not args.quiet)
+    dataset = world.generate(config, seed=args.seed, progress=not args.quiet,
+                             cache=default_cache())
     t_generate = time.perf_counter() - t0
     # An existing folder is empty here unless --overwrite was given.
     data.save(dataset, args.out, overwrite=args.out.exists())
@@ -73,6 +90,23 @@ def check_out(out: Path, overwrite: bool, what: str) -> None:
         raise ValueError(f"{out}: is a file; expected a directory")
     if out.is_dir() and any(out.iterdir()) and not overwrite:
         raise ValueError(f"{out}: already exists and is not empty (use --overwrite to {what})")
+
+
+def _cache(args: argparse.Namespace) -> int:
+    from jaxintent.world.cache import ENV, WorldCache, default_dir
+
+    root = default_dir()
+    if root is None:
+        print(f"the world cache is off ({ENV}={os.environ.get(ENV)!r})")
+        return 0
+    cache = WorldCache(root)
+    stats = cache.stats()
+    parts = ", ".join(f"{n} {p}" for p, n in sorted(stats.parts.items())) or "nothing"
+    print(f"{stats.path}: {stats.entries} cached world part(s), {stats.bytes / 1e6:.1f} MB "
+          f"({parts})")
+    if args.clear:
+        print(f"cleared {cache.clear()} part(s)")
+    return 0
 
 
 def _scenario(args: argparse.Namespace) -> int:

@@ -40,7 +40,7 @@ MODALITY = Modality(name="speech", train_field="keywords", episode_field="speech
                     default_config=default_config, fit=fit, predict_episodes=predict_episodes,
                     save=save, load=load, summary=SpeechModel.summary,
                     predict_prefix=predict_prefix, quality_names=QUALITY_NAMES,
-                    quality=quality)
+                    quality=quality, checkpoint_suffix=".msgpack")
 
 __all__ = [
     "MODALITY", "MODELS", "QUALITY_NAMES", "SILENCE", "UNKNOWN", "CnnTradPool2", "Res8",

@@ -22,6 +22,8 @@ trained on.
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 from ml_collections import config_dict
 
@@ -30,9 +32,12 @@ from jaxintent import seeds
 from jaxintent.data.types import Dataset
 from jaxintent.scenario import Scenario
 from jaxintent.world._episodes import generate_episodes, timeline_of, training_gaze
+from jaxintent.world.cache import WorldCache, part_inputs
 from jaxintent.world.timeline import TIMELINES
 
-__all__ = ["PARTS", "TIMED_PARTS", "TIMELINES", "evaluation_noise", "generate",
+log = logging.getLogger("jaxintent")
+
+__all__ = ["PARTS", "TIMED_PARTS", "TIMELINES", "WorldCache", "evaluation_noise", "generate",
            "generate_episodes", "part_streams", "timeline_of", "training_gaze",
            "voice_partition"]
 
@@ -49,7 +54,8 @@ def part_streams(seed: int) -> dict[str, np.random.SeedSequence]:
 
 
 def generate(config: config_dict.ConfigDict, *, seed: int | None = None,
-             progress: bool = True, parts=None, timeline: str | None = None) -> Dataset:
+             progress: bool = True, parts=None, timeline: str | None = None,
+             cache: WorldCache | None = None, workers: int | None = None) -> Dataset:
     """Generates a whole kitchen dataset.
 
     Args:
@@ -60,6 +66,12 @@ def generate(config: config_dict.ConfigDict, *, seed: int | None = None,
         left out is ``None``; every part made is the same as in the whole dataset.
       timeline: overrides ``world.timeline`` (``"human"`` or ``"synchronous"``; see
         :mod:`jaxintent.world.timeline`); the parts of ``TIMED_PARTS`` depend on it.
+      cache: a :class:`~jaxintent.world.cache.WorldCache` to take parts from where an
+        earlier call made them with the same inputs, and to store the others in; the
+        dataset is the same either way.
+      workers: processes that synthesise speech in parallel; ``None``: the environment
+        variable ``JAXINTENT_WORKERS``, else ``os.cpu_count()``; 1: all in this process,
+        none started. The dataset is the same bytes for any number (``world.speech``).
 
     Returns:
       Training data of every modality, the multimodal test episodes
@@ -87,7 +99,7 @@ def generate(config: config_dict.ConfigDict, *, seed: int | None = None,
     partition = speech.partition_voices(world.speech, rng["voices"])
     steps = [
         ("speech clips", lambda: speech.synthesize_keywords(scenario, world.speech,
-                                                            rng["keywords"])),
+                                                            rng["keywords"], workers=workers)),
         ("reaching demos", lambda: reaching.generate_demonstrations(scenario, world.gesture,
                                                                     rng["gesture"])),
         ("gaze streams", lambda: training_gaze(
@@ -98,11 +110,11 @@ def generate(config: config_dict.ConfigDict, *, seed: int | None = None,
             rng["objects"])),
         ("test episodes", lambda: generate_episodes(
             scenario, world, _labels(k, world.episodes_per_intention), streams["episodes"],
-            partition=partition, timeline=timeline)),
+            partition=partition, timeline=timeline, workers=workers)),
         ("calibration episodes", lambda: generate_episodes(
             scenario, world, _labels(k, world.calibration_episodes_per_intention),
             streams["calibration"], split="calibration", partition=partition,
-            timeline=timeline)),
+            timeline=timeline, workers=workers)),
     ]
     chosen = [(step, field) for step, field in zip(steps, made, strict=True)
               if field in wanted]
@@ -110,7 +122,13 @@ def generate(config: config_dict.ConfigDict, *, seed: int | None = None,
     with progress_lib.bar(chosen, desc="world", unit="part", disable=not progress) as bar:
         for (name, make), field in bar:
             bar.set_postfix_str(name)
-            out[field] = make()
+            if cache is None:
+                out[field] = make()
+                continue
+            inputs = part_inputs(config, field, seed=seed, timeline=timeline)
+            out[field], hit = cache.part(inputs, scenario, make)
+            if hit:
+                log.info("world: %s from the cache (%s)", name, cache.folder)
     return Dataset(
         scenario=scenario, keywords=out["keywords"], gesture=out["gesture"],
         gaze=out["gaze"], objects=out["objects"], episodes=out["episodes"],

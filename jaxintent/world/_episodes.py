@@ -15,19 +15,12 @@ from ml_collections import config_dict
 from jaxintent.data.types import GAZE_RATE, SAMPLE_RATE, Clock, Episodes, GazeRecordings
 from jaxintent.scenario import Scenario
 from jaxintent.world import timeline as timeline_lib
-
-
-def timeline_of(world: config_dict.ConfigDict, timeline: str | None = None) -> str:
-    """The timeline to generate: ``timeline`` if given, else ``world.timeline`` (a world
-    section without one, from before timelines existed, is ``"synchronous"``)."""
-    if timeline is not None:
-        return timeline_lib.check_timeline(timeline, "timeline")
-    return timeline_lib.check_timeline(world.get("timeline", "synchronous"))
+from jaxintent.world.timeline import timeline_of
 
 
 def generate_episodes(scenario: Scenario, world: config_dict.ConfigDict, labels: np.ndarray,
                       seed: np.random.SeedSequence, *, split: str = "test", partition,
-                      timeline: str | None = None) -> Episodes:
+                      timeline: str | None = None, workers: int | None = None) -> Episodes:
     """Multimodal episodes: for each label one sentence, reach, gaze stream and placement.
 
     The four recordings of an episode share only its intention and, on the human
@@ -47,6 +40,8 @@ def generate_episodes(scenario: Scenario, world: config_dict.ConfigDict, labels:
       partition: the held-out speakers' split, a ``speech.VoicePartition`` (a dataset's
         is ``jaxintent.world.voice_partition``).
       timeline: ``"human"`` or ``"synchronous"``; ``None``: ``world.timeline``.
+      workers: processes that speak the sentences (``speech.synthesize_commands``); the
+        episodes do not depend on it.
 
     Returns:
       The episodes; on the human timeline with their ``clock``: gaze recorded from
@@ -60,7 +55,7 @@ def generate_episodes(scenario: Scenario, world: config_dict.ConfigDict, labels:
     s_speech, s_gesture, s_gaze, s_objects, s_timing = (
         np.random.default_rng(s) for s in seed.spawn(5))
     commands = speech.synthesize_commands(scenario, world.speech, labels, s_speech,
-                                          split=split, partition=partition)
+                                          split=split, partition=partition, workers=workers)
     reaches = reaching.generate_reaches(scenario, world.gesture, labels, s_gesture)
     objects = placements.generate_placements(scenario, world.objects, labels, s_objects)
     if name == "synchronous":

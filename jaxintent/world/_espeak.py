@@ -2,7 +2,10 @@
 
 Why each utterance reloads the library (eSpeak NG keeps state between utterances in
 static variables that ``espeak_Terminate`` does not reset) is told in
-:mod:`jaxintent.world.speech`, which exports :func:`speak` from here.
+:mod:`jaxintent.world.speech`, which exports :func:`speak` from here. :func:`utter` turns
+one drawn :class:`Utterance` into the world's 16 kHz speech; run as a script, this module
+is a synthesis worker of :mod:`jaxintent.world._pool` (:func:`_serve`), which is why it
+imports nothing of ``jaxintent`` (whose ``__init__`` loads JAX).
 """
 
 from __future__ import annotations
@@ -10,11 +13,16 @@ from __future__ import annotations
 import _ctypes
 import ctypes
 import os
+from typing import NamedTuple
 
 import espeakng_loader
 import numpy as np
+from scipy.signal import resample_poly
 
 _ESPEAK_RATE = 22_050  # Hz, the rate eSpeak NG speaks at
+SAMPLE_RATE = 16_000  # Hz, jaxintent.data.types.SAMPLE_RATE (not imported: see above)
+_FULL_SCALE = 32_768.0
+_STUDIO_PEAK = 10 ** (-1 / 20)  # training recordings' peak at most -1 dBFS
 _AUDIO_OUTPUT_SYNCHRONOUS = 2
 _INITIALIZE_DONT_EXIT = 0x8000
 _POS_CHARACTER = 1
@@ -111,6 +119,52 @@ def speak_words(text: str, voice: str, *, pitch: float = 50, pitch_range: float 
     return audio, np.stack([bounds[:-1], bounds[1:]], axis=-1).reshape(-1, 2).astype(np.int64)
 
 
+class Utterance(NamedTuple):
+    """What :func:`utter` says and how: everything drawn for one utterance."""
+
+    text: str
+    voice: str          # eSpeak voice name, as for speak()
+    pitch: float        # 0-100
+    pitch_range: float  # 0-100
+    rate: float         # words per minute
+    seed: int           # eSpeak's random seed
+    level_dbfs: float   # RMS of the speech returned
+    studio: bool        # a training recording: gain kept below clipping (peak <= -1 dBFS)
+
+
+def utter(u: Utterance) -> tuple[np.ndarray, np.ndarray]:
+    """One utterance at 16 kHz, trimmed, at its level; a pure function of ``u``.
+
+    eSpeak's 22,050 Hz output is resampled with a polyphase anti-aliasing filter (320/441)
+    and trimmed to the samples louder than 40 dB under its peak; the word spans follow.
+
+    Returns:
+      ``(speech [T] float, spans [W, 2])``: each word's ``[start, end)`` in ``speech``.
+    """
+    raw, spans = speak_words(u.text, u.voice, pitch=u.pitch, pitch_range=u.pitch_range,
+                             rate=u.rate, seed=u.seed)
+    x = resample_poly(raw / _FULL_SCALE, SAMPLE_RATE // 50, _ESPEAK_RATE // 50)
+    first, last = _loud_span(x)
+    speech = x[first:last]
+    spans = np.clip(np.round(spans * SAMPLE_RATE / _ESPEAK_RATE).astype(np.int64) - first,
+                    0, len(speech))
+    speech = speech * 10 ** ((u.level_dbfs - _rms_db(speech)) / 20)
+    if u.studio and len(speech):
+        speech = speech * min(1.0, _STUDIO_PEAK / np.abs(speech).max())
+    return speech, spans
+
+
+def _rms_db(x: np.ndarray) -> float:
+    return 10 * np.log10(np.mean(np.square(x)) + 1e-20)
+
+
+def _loud_span(x: np.ndarray, below_peak_db: float = 40.0) -> tuple[int, int]:
+    """``[first, last)`` of the samples louder than ``below_peak_db`` under the peak."""
+    loud = np.flatnonzero(np.abs(x) > np.abs(x).max() * 10 ** (-below_peak_db / 20)) \
+        if len(x) else np.zeros(0, np.int64)
+    return (int(loud[0]), int(loud[-1]) + 1) if loud.size else (0, len(x))
+
+
 def _unload(lib: ctypes.CDLL) -> None:
     """Unloads the library so that the next utterance starts from fresh static state."""
     handle = lib._handle
@@ -127,3 +181,41 @@ def _unload(lib: ctypes.CDLL) -> None:
             "libespeak-ng stays loaded after dlclose (another module holds it open), so "
             "utterances would depend on what was spoken before; speak() needs sole use "
             "of the library")
+
+
+def _serve() -> None:
+    """A synthesis worker: reads pickled lists of ``Utterance`` tuples from standard input
+    and writes ``(True, [utter(u), ...])`` (or ``(False, exception)``) to standard output,
+    until its input closes."""
+    import pickle
+    import signal
+    import sys
+    import traceback
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it closes us
+    results = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)  # what the library prints goes to standard error, not into the results
+    jobs = sys.stdin.buffer
+    while True:
+        try:
+            job = pickle.load(jobs)
+        except EOFError:
+            return
+        try:
+            reply = pickle.dumps((True, [utter(Utterance(*u)) for u in job]),
+                                 pickle.HIGHEST_PROTOCOL)
+        except Exception as error:  # noqa: BLE001 -- handed to the caller
+            error.add_note(f"in a world synthesis worker:\n{traceback.format_exc()}")
+            try:
+                reply = pickle.dumps((False, error), pickle.HIGHEST_PROTOCOL)
+            except Exception:  # noqa: BLE001 -- an exception that does not pickle
+                reply = pickle.dumps((False, RuntimeError(traceback.format_exc())))
+        try:
+            results.write(reply)
+            results.flush()
+        except BrokenPipeError:
+            return
+
+
+if __name__ == "__main__":
+    _serve()

@@ -215,7 +215,8 @@ def generate_demonstrations(scenario: Scenario, config, rng: np.random.Generator
     Raises:
       ValueError: if a handover point lies out of the arm's reach.
     """
-    labels = np.repeat(np.arange(scenario.num_intentions), config.demos_per_intention)
+    labels = np.repeat(np.arange(scenario.num_intentions, dtype=np.int32),
+                       config.demos_per_intention)
     human, ends = zip(*(_human_reach(scenario, config, int(k), rng) for k in labels),
                       strict=True)
     targets = np.stack([handover_point(scenario, config, e) for e in ends])

@@ -17,6 +17,14 @@ from the generator's ``rng``: an utterance is a pure function of (text, voice, p
 range, rate, seed), and the same ``rng`` seed gives the same bytes. Every voice of every
 shipped config was checked to be deterministic this way (``tests/world``).
 
+Parallel synthesis: the generators take ``workers`` (``None``: ``$JAXINTENT_WORKERS``, else
+the number of CPUs; 1: all in this process) and give the same bytes for any number. They
+draw every utterance's parameters from ``rng`` in the serial order and let worker
+processes speak them (:mod:`jaxintent.world._pool`); where a draw depends on a waveform
+(a sentence's noise floor is as long as the sentence; a babble talker speaks until its
+stream is full), the draws after it wait for that waveform, so those sentences are spoken
+one after the other while the isolated words are spoken beside them.
+
 Speakers and splits: keyword speakers are ``f00 …`` (``female_speakers`` of the female
 voices) and ``m00 …`` (``male_speakers`` of the male voices), each talking in
 ``styles_per_speaker`` styles (prosody and accent) with its own voice variant; they say
@@ -44,6 +52,8 @@ each instead of 4.
 
 from __future__ import annotations
 
+import copy
+import functools
 import re
 from typing import NamedTuple
 
@@ -52,13 +62,18 @@ from ml_collections import config_dict
 
 from jaxintent.data.types import SAMPLE_RATE, KeywordClips, Sentences
 from jaxintent.scenario import Scenario
+from jaxintent.world import _pool
 from jaxintent.world._espeak import speak  # noqa: F401 -- re-exported
 from jaxintent.world._signals import (  # noqa: F401 -- CLIP_SAMPLES, NOISE_KINDS re-exported
     CLIP_SAMPLES,
     NOISE_KINDS,
     _fit_to_clip,
+    _noise_draws,
+    _noise_from,
     _noise_recordings,
+    _prosody,
     _rms_db,
+    _scaled,
     _scaled_noise,
     _speak_aligned,
     _speak_jittered,
@@ -193,7 +208,8 @@ def default_config() -> config_dict.ConfigDict:
 
 
 def synthesize_keywords(scenario: Scenario, config: config_dict.ConfigDict,
-                        rng: np.random.Generator) -> KeywordClips:
+                        rng: np.random.Generator, *, workers: int | None = None
+                        ) -> KeywordClips:
     """Keywords and unknown words from every keyword speaker, alone and in sentences.
 
     Assumptions: each word is spoken alone (no carrier phrase), trimmed of eSpeak's
@@ -212,6 +228,7 @@ def synthesize_keywords(scenario: Scenario, config: config_dict.ConfigDict,
       scenario: supplies the keywords, ``unknown_words`` and the sentence templates.
       config: ``default_config()``-shaped world speech section.
       rng: the only source of randomness.
+      workers: processes that speak (module docstring); the clips do not depend on it.
 
     Returns:
       ``KeywordClips`` with ``(female_speakers + male_speakers) * repetitions * n_words``
@@ -222,22 +239,32 @@ def synthesize_keywords(scenario: Scenario, config: config_dict.ConfigDict,
     _check_config(config, scenario)
     words = scenario.keywords + tuple(scenario.unknown_words)
     speakers = _keyword_speakers(config, rng)
-    audio, spoken, who = [], [], []
+    utterances, spoken, who = [], [], []
     for styles in speakers:
         for word in words:
             for r in range(config.repetitions):
-                audio.append(_fit_to_clip(_speak_jittered(word, styles[r % len(styles)],
-                                                          config, rng, studio=True)))
+                utterances.append(_prosody(word, styles[r % len(styles)], config, rng,
+                                           studio=True))
                 spoken.append(word)
                 who.append(styles[0].speaker)
-    audio = np.stack(audio)
-    floor_snr = rng.uniform(*config.keyword_snr_db, size=len(audio))
-    for clip, snr in zip(audio, floor_snr, strict=True):
-        kind = ("white", "pink", "hum")[rng.integers(3)]
-        clip += _scaled_noise(kind, CLIP_SAMPLES, _rms_db(clip[np.abs(clip) > 0]) - snr,
-                              config, rng)
-    noise, kinds = _noise_recordings(config, rng)
-    windows, window_words, window_who = _sentence_windows(scenario, config, speakers, rng)
+    with _pool.session(workers) as synth:
+        # The words' draws do not wait for their waveforms, the sentences' do: the words
+        # are spoken in the background, their noise floors made from saved draws at the end.
+        said = synth.map(utterances, chunksize=2)
+        floor_snr = rng.uniform(*config.keyword_snr_db, size=len(utterances))
+        floors = []
+        for _ in utterances:
+            kind = ("white", "pink", "hum")[rng.integers(3)]
+            floors.append((kind, copy.deepcopy(rng)))
+            _noise_draws(kind, CLIP_SAMPLES, config, rng)
+        noise, kinds = _noise_recordings(config, rng, synth)
+        windows, window_words, window_who = _sentence_windows(scenario, config, speakers,
+                                                              rng, synth)
+        audio = np.stack([_fit_to_clip(speech) for speech, _ in said])
+    for clip, snr, (kind, replay) in zip(audio, floor_snr, floors, strict=True):
+        floor = _noise_from(kind, CLIP_SAMPLES, config,
+                            _noise_draws(kind, CLIP_SAMPLES, config, replay))
+        clip += _scaled(floor, _rms_db(clip[np.abs(clip) > 0]) - snr)
     isolated = len(audio)
     return KeywordClips(
         audio=_to_pcm(np.concatenate([audio, windows])),
@@ -246,44 +273,63 @@ def synthesize_keywords(scenario: Scenario, config: config_dict.ConfigDict,
         in_sentence=(np.arange(isolated + len(windows)) >= isolated) if len(windows) else None)
 
 
-def _sentence_windows(scenario: Scenario, config, speakers, rng):
-    """The keyword speakers' training-sentence windows: ``([n, CLIP] float, words, ids)``."""
+def _sentence_windows(scenario: Scenario, config, speakers, rng, synth=_pool.INLINE):
+    """The keyword speakers' training-sentence windows: ``([n, CLIP] float, words, ids)``.
+
+    A sentence's noise floor is drawn as long as its recording, so the next sentence's
+    draws wait for this one's waveform: the sentences are spoken one at a time (a chain),
+    each one's floor and windows made while the next is spoken.
+    """
     out, words, who = [], [], []
-    for styles in speakers:
-        for i in range(config.training_sentences):
-            label = i % scenario.num_intentions
-            templates = scenario.templates_for(label)
-            keyword = scenario.intentions[label].keyword
-            text = templates[rng.integers(len(templates))].format(keyword=keyword)
-            v = styles[rng.integers(len(styles))]
-            speech, spans = _speak_aligned(text, v, config, rng, studio=True)
-            tokens = text.split()
-            if len(spans) != len(tokens):
-                raise RuntimeError(f"eSpeak NG reported {len(spans)} words for {text!r} "
-                                   f"({len(tokens)} words); cannot find the keyword")
-            pad = CLIP_SAMPLES  # room noise all round: no window reaches past the recording
-            wave = np.concatenate([np.zeros(pad), speech, np.zeros(pad)])
-            kind = ("white", "pink", "hum")[rng.integers(3)]
-            wave += _scaled_noise(kind, len(wave), _rms_db(speech)
-                                  - rng.uniform(*config.keyword_snr_db), config, rng)
-            k = tokens.index(keyword)
-            start, end = spans[k] + pad
-            centre = (start + end) // 2
-            cuts = [(centre - CLIP_SAMPLES // 2, keyword)]
-            least = int(config.carrier_min_s * SAMPLE_RATE)
-            if k > 0 and start - pad >= least:  # the window that ends where the keyword starts
-                cuts.append((start - CLIP_SAMPLES, " ".join(tokens[:k])))
-            if k + 1 < len(tokens) and pad + len(speech) - end >= least:
-                cuts.append((end, " ".join(tokens[k + 1:])))
-            for first, said in cuts:
-                out.append(wave[first:first + CLIP_SAMPLES])
-                words.append(said)
-                who.append(v.speaker)
+    pad = CLIP_SAMPLES  # room noise all round: no window reaches past the recording
+
+    def cut(keyword, tokens, speaker, speech, spans, kind, level, draws):
+        wave = np.concatenate([np.zeros(pad), speech, np.zeros(pad)])
+        wave += _scaled(_noise_from(kind, len(wave), config, draws), level)
+        k = tokens.index(keyword)
+        start, end = spans[k] + pad
+        centre = (start + end) // 2
+        cuts = [(centre - CLIP_SAMPLES // 2, keyword)]
+        least = int(config.carrier_min_s * SAMPLE_RATE)
+        if k > 0 and start - pad >= least:  # the window that ends where the keyword starts
+            cuts.append((start - CLIP_SAMPLES, " ".join(tokens[:k])))
+        if k + 1 < len(tokens) and pad + len(speech) - end >= least:
+            cuts.append((end, " ".join(tokens[k + 1:])))
+        for first, said in cuts:
+            out.append(wave[first:first + CLIP_SAMPLES])
+            words.append(said)
+            who.append(speaker)
+
+    finish = None  # the previous sentence's windows, made while this one is spoken
+    with synth.chain():
+        for styles in speakers:
+            for i in range(config.training_sentences):
+                label = i % scenario.num_intentions
+                templates = scenario.templates_for(label)
+                keyword = scenario.intentions[label].keyword
+                text = templates[rng.integers(len(templates))].format(keyword=keyword)
+                v = styles[rng.integers(len(styles))]
+                said = synth.submit(_prosody(text, v, config, rng, studio=True))
+                if finish is not None:
+                    finish()
+                speech, spans = said.result()
+                tokens = text.split()
+                if len(spans) != len(tokens):
+                    raise RuntimeError(f"eSpeak NG reported {len(spans)} words for {text!r} "
+                                       f"({len(tokens)} words); cannot find the keyword")
+                kind = ("white", "pink", "hum")[rng.integers(3)]
+                level = _rms_db(speech) - rng.uniform(*config.keyword_snr_db)
+                draws = _noise_draws(kind, len(speech) + 2 * pad, config, rng)
+                finish = functools.partial(cut, keyword, tokens, v.speaker, speech, spans,
+                                           kind, level, draws)
+    if finish is not None:
+        finish()
     return (np.stack(out) if out else np.zeros((0, CLIP_SAMPLES))), words, who
 
 
 def synthesize_noise(scenario: Scenario, config: config_dict.ConfigDict,
-                     rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+                     rng: np.random.Generator, *, workers: int | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """Background-noise recordings alone, as ``synthesize_keywords`` makes its ``noise``.
 
     ``noise_per_kind`` recordings of each of ``noise_kinds``, ``noise_seconds`` long at
@@ -295,12 +341,14 @@ def synthesize_noise(scenario: Scenario, config: config_dict.ConfigDict,
       scenario: checks that no babble text holds a keyword.
       config: world speech section.
       rng: the only source of randomness.
+      workers: processes that speak the babble (module docstring); no byte depends on it.
 
     Returns:
       ``(noise, kinds)``: [B, L] int16 recordings and their [B] kind names.
     """
     _check_config(config, scenario)
-    return _noise_recordings(config, rng)
+    with _pool.session(workers) as synth:
+        return _noise_recordings(config, rng, synth)
 
 
 class Commands(NamedTuple):
@@ -312,7 +360,8 @@ class Commands(NamedTuple):
 
 def synthesize_sentences(scenario: Scenario, config: config_dict.ConfigDict,
                          labels: np.ndarray, rng: np.random.Generator, *,
-                         split: str = "test", partition: VoicePartition) -> Sentences:
+                         split: str = "test", partition: VoicePartition,
+                         workers: int | None = None) -> Sentences:
     """One command sentence per label, spoken by one split's held-out speakers.
 
     Assumptions: the template is drawn uniformly from ``scenario.templates_for(label)``
@@ -331,20 +380,25 @@ def synthesize_sentences(scenario: Scenario, config: config_dict.ConfigDict,
       split: whose voices speak: ``"test"`` or ``"calibration"`` (``HELD_OUT_SPLITS``).
       partition: which held-out speakers are on which side (:func:`partition_voices`;
         a world dataset's is ``jaxintent.world.voice_partition(config, seed)``).
+      workers: processes that speak (module docstring); no byte depends on it.
 
     Returns:
       ``Sentences`` with one int16 16 kHz waveform per label (lengths differ).
     """
     return synthesize_commands(scenario, config, labels, rng, split=split,
-                               partition=partition).sentences
+                               partition=partition, workers=workers).sentences
 
 
 def synthesize_commands(scenario: Scenario, config: config_dict.ConfigDict,
                         labels: np.ndarray, rng: np.random.Generator, *,
-                        split: str = "test", partition: VoicePartition) -> Commands:
+                        split: str = "test", partition: VoicePartition,
+                        workers: int | None = None) -> Commands:
     """:func:`synthesize_sentences` (the same bytes from the same ``rng``), with where in
     each recording its keyword begins, by eSpeak NG's word boundaries (for placing the
-    sentence on an episode's clock, :mod:`jaxintent.world.timeline`)."""
+    sentence on an episode's clock, :mod:`jaxintent.world.timeline`).
+
+    A sentence's noise floor (babble too) is as long as its recording, so the sentences
+    are spoken one at a time, each one's floor mixed in while the next is spoken."""
     _check_config(config, scenario)
     _check_split(split)
     labels = np.asarray(labels)
@@ -356,26 +410,38 @@ def synthesize_commands(scenario: Scenario, config: config_dict.ConfigDict,
                          f"[{labels.min()}, {labels.max()}]")
     voices = _speakers(config, rng, split, partition)
     audio, texts, speakers, onsets = [], [], [], []
-    for label in labels:
-        templates = scenario.templates_for(int(label))
-        keyword = scenario.intentions[label].keyword
-        text = templates[rng.integers(len(templates))].format(keyword=keyword)
-        v = voices[rng.integers(len(voices))]
-        speech, spans = _speak_aligned(text, v, config, rng)
-        tokens = text.split()
-        if len(spans) != len(tokens):
-            raise RuntimeError(f"eSpeak NG reported {len(spans)} words for {text!r} "
-                               f"({len(tokens)} words); cannot find the keyword")
-        pad = (rng.uniform(*config.sentence_pad_s, size=2) * SAMPLE_RATE).astype(int)
+
+    def mix(speech, pad, kind, level, draws):
         wave = np.concatenate([np.zeros(pad[0]), speech, np.zeros(pad[1])])
-        kind = config.noise_kinds[rng.integers(len(config.noise_kinds))] \
-            if config.noise_kinds else "white"
-        snr = rng.uniform(*config.sentence_snr_db)
-        wave += _scaled_noise(kind, len(wave), _rms_db(speech) - snr, config, rng)
+        wave += _scaled(_noise_from(kind, len(wave), config, draws), level)
         audio.append(_to_pcm(wave))
-        texts.append(text)
-        speakers.append(v.speaker)
-        onsets.append((pad[0] + spans[tokens.index(keyword), 0]) / SAMPLE_RATE)
+
+    finish = None  # the previous sentence's noise floor, mixed in while this one is spoken
+    with _pool.session(workers) as synth, synth.chain():
+        for label in labels:
+            templates = scenario.templates_for(int(label))
+            keyword = scenario.intentions[label].keyword
+            text = templates[rng.integers(len(templates))].format(keyword=keyword)
+            v = voices[rng.integers(len(voices))]
+            said = synth.submit(_prosody(text, v, config, rng))
+            if finish is not None:
+                finish()
+            speech, spans = said.result()
+            tokens = text.split()
+            if len(spans) != len(tokens):
+                raise RuntimeError(f"eSpeak NG reported {len(spans)} words for {text!r} "
+                                   f"({len(tokens)} words); cannot find the keyword")
+            pad = (rng.uniform(*config.sentence_pad_s, size=2) * SAMPLE_RATE).astype(int)
+            kind = config.noise_kinds[rng.integers(len(config.noise_kinds))] \
+                if config.noise_kinds else "white"
+            level = _rms_db(speech) - rng.uniform(*config.sentence_snr_db)
+            draws = _noise_draws(kind, pad[0] + len(speech) + pad[1], config, rng, synth)
+            finish = functools.partial(mix, speech, pad, kind, level, draws)
+            texts.append(text)
+            speakers.append(v.speaker)
+            onsets.append((pad[0] + spans[tokens.index(keyword), 0]) / SAMPLE_RATE)
+    if finish is not None:
+        finish()
     return Commands(Sentences(audio=tuple(audio), texts=np.asarray(texts, dtype=str),
                               speakers=np.asarray(speakers, dtype=str)),
                     np.asarray(onsets, np.float64))

@@ -98,6 +98,14 @@ class Events(NamedTuple):
     reach_end: np.ndarray   # [E] > 0: the reach's last wrist sample
 
 
+def timeline_of(world: config_dict.ConfigDict, timeline: str | None = None) -> str:
+    """The timeline to generate: ``timeline`` if given, else ``world.timeline`` (a world
+    section without one, from before timelines existed, is ``"synchronous"``)."""
+    if timeline is not None:
+        return check_timeline(timeline, "timeline")
+    return check_timeline(world.get("timeline", "synchronous"))
+
+
 def check_timeline(name: str, field: str = "world.timeline") -> str:
     """``name`` if it is a timeline; ``ValueError`` naming ``field`` otherwise."""
     if name not in TIMELINES:

@@ -165,3 +165,74 @@ def test_the_stream_ends_where_the_batch_pipeline_does(run):
     assert all(e is None or 0 <= e < 0.2 for e in curves["phase"]["mean_abs_error"])
     assert "## Early intention" in (out / "report.md").read_text()
     assert cli.main(["online", "replay", "--run", str(out), "--episode", "0"]) == 0
+
+
+@pytest.fixture(scope="module")
+def reused(run, tmp_path_factory):
+    """The same job on the first run's classifiers, without learned fusion (not an input
+    of the classifiers, so it does not stand in the way of their reuse)."""
+    first, _ = run
+    out = tmp_path_factory.mktemp("reused")
+    assert cli.main(["reproduce", "--config", "smoke", "--set", "reliability.methods=()",
+                     "--classifiers", str(first), "--out", str(out), "--overwrite",
+                     "--quiet"]) == 0
+    return out, json.loads((out / "results.json").read_text())
+
+
+def test_reused_classifiers_give_the_results_of_training(run, reused):
+    (first, trained), (again, loaded) = run, reused
+    for field in ("subsets", "claims", "classifiers", "early_intention", "labels"):
+        assert loaded[field] == trained[field], field
+    assert loaded["fusion_methods"]["clean"]["iop"] == trained["fusion_methods"]["clean"]["iop"]
+    assert trained["classifiers_from"] is None
+    assert loaded["classifiers_from"] == str(first / "classifiers")
+    assert f"classifiers reused from `{first / 'classifiers'}`" in \
+        (again / "report.md").read_text()
+    assert "load_classifiers" in loaded["timing_s"]
+    assert not any(stage.startswith("fit_") for stage in loaded["timing_s"])
+    assert any(stage.startswith("fit_") for stage in trained["timing_s"])
+    # The reused run saved the same classifiers, the ablation's too.
+    for name in ("speech.msgpack", "gesture.npz", "gaze.npz", "objects.npz",
+                 "ablation-synchronous/gaze.npz"):
+        assert (again / "classifiers" / name).read_bytes() == \
+            (first / "classifiers" / name).read_bytes(), name
+
+
+def test_the_speech_command_takes_a_run_s_keyword_spotter(run, tmp_path, capsys):
+    from jaxintent import data, speech
+
+    first, results = run
+    wav = tmp_path / "s.wav"
+    data.write_wav(wav, (np.random.default_rng(0).normal(0, 300, 24000)).astype(np.int16))
+    assert cli.main(["speech", "predict", "--classifiers", str(first), "--json",
+                     str(wav)]) == 0
+    result = json.loads(capsys.readouterr().out)
+    checkpoint = first / "classifiers" / "speech.msgpack"
+    assert result["model"] == str(checkpoint)
+    expected = np.exp(speech.predict_log_proba(speech.load(checkpoint), data.read_wav(wav)))
+    assert list(result["distribution"]) == results["intentions"]
+    np.testing.assert_allclose(list(result["distribution"].values()), expected, rtol=1e-6)
+    assert cli.main(["speech", "predict", "--classifiers", str(tmp_path), str(wav)]) == 1
+    assert "holds no saved classifiers (classifiers/classifiers.json)" in \
+        capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, fields", [
+    (["reproduce", "--config", "smoke", "--set", "speech.epochs=1"],
+     ["modalities.speech.config.epochs: 2 → 1"]),
+    (["reproduce", "--config", "smoke", "--set", "seed=3", "--set",
+      "world.gaze.tracker_noise_deg=0.4"],
+     ["seed: 0 → 3", "data.seed: 0 → 3", "data.world.gaze.tracker_noise_deg: 0.3 → 0.4"]),
+    (["stress", "--config", "stress", "--episodes", "10"],
+     ["data.world.speech.female_speakers: 2 → 9", "modalities.gesture.config.time_samples"]),
+])
+def test_classifiers_of_other_inputs_are_refused_by_name(run, tmp_path, capsys, argv, fields):
+    first, _ = run
+    code = cli.main([*argv, "--classifiers", str(first), "--out", str(tmp_path / "o"),
+                     "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert "these classifiers were trained on other inputs than this run's" in err
+    for field in fields:
+        assert field in err, err
+    assert "Leave out --classifiers" in err

@@ -47,7 +47,13 @@ def test_goals_read_the_newest_record_of_the_device_they_name(tmp_path):
     _write(tmp_path, "new", {**speech, "created": "2"})
     # A CPU record of the same benchmark is not what a GPU goal reads.
     _write(tmp_path, "cpu", {**speech, "created": "3", "machine": CPU, "inference": [
-        {"model": "res8-narrow", "batch": 1, "ratio_vs_best_torch": 9.0}]})
+        {"model": "res8-narrow", "batch": 1, "ratio_vs_best_torch": 9.0}], "training": [
+        {"model": "res8-narrow", "batch": 64, "ratio_vs_best_torch": 0.8}]})
+    _write(tmp_path, "workflow", {"benchmark": "workflow", "created": "1", "machine": CPU,
+                                  "runs": [{"name": "first", "command": "jaxintent reproduce",
+                                            "wall_s": 200.0, "exit_code": 0},
+                                           {"name": "stress", "command": "jaxintent stress",
+                                            "wall_s": 80.0, "exit_code": 0}]})
     _write(tmp_path, "handovers", {"benchmark": "robot-handovers", "created": "1",
                                    "machine": GPU, "episodes": 100000, "simulate_s": 120.0})
     _write(tmp_path, "fusion", {"benchmark": "fusion", "created": "1", "machine": CPU,
@@ -64,6 +70,15 @@ def test_goals_read_the_newest_record_of_the_device_they_name(tmp_path):
     cpu = rows["`evaluate_subsets` over its numpy peer, on a CPU", ""]
     assert cpu[1:4] == ["CPU", "", "not measured yet"]
     assert rows["MJX env-steps/s on one GPU", ""][5] == "no `robot` result measures it"
+    training = rows["keyword-spotter training step over PyTorch's best, on a CPU",
+                    "`res8-narrow`, batch 64"]
+    assert training[3:] == ["0.8×", "≥ 1×", "missed (1.25× short)"]
+    first = rows["`jaxintent reproduce`, first run, on a CPU", "`jaxintent reproduce`"]
+    assert first[3:] == ["200 s", "≤ 180 s", "missed (1.11× short)"]
+    after = "`jaxintent stress` (1,000 episodes, MuJoCo C) after a `reproduce`, on a CPU"
+    assert rows[after, "`jaxintent stress`"][3:] == ["80 s", "≤ 90 s", "met"]
+    assert rows["`jaxintent reproduce` reusing the world and classifiers, on a CPU", ""][
+        3] == "not measured yet"
 
 
 def test_the_gpu_evaluate_goal_shows_the_default_chunk_and_the_sweeps_best(tmp_path):

@@ -21,9 +21,16 @@ def _digests(root):
 
 @pytest.fixture(scope="module")
 def datasets(tmp_path_factory):
+    """Seed 0 twice, the first without the world cache and the second through it (the
+    session's cache: its parts are generated there or by an earlier test of the same
+    inputs), and seed 1: the determinism tests compare fresh generation with fresh or
+    cached generation, byte for byte."""
     root = tmp_path_factory.mktemp("world")
-    for name, seed in (("a", 0), ("b", 0), ("c", 1)):
-        assert cli.main([*ARGS, "--seed", str(seed), "--out", str(root / name)]) == 0
+    for name, seed, cache in (("a", 0, "off"), ("b", 0, None), ("c", 1, None)):
+        with pytest.MonkeyPatch.context() as patch:
+            if cache is not None:
+                patch.setenv("JAXINTENT_CACHE", cache)
+            assert cli.main([*ARGS, "--seed", str(seed), "--out", str(root / name)]) == 0
     return root
 
 

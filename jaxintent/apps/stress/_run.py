@@ -7,7 +7,6 @@ import logging
 from pathlib import Path
 from typing import Any, NamedTuple
 
-import jax
 import numpy as np
 from ml_collections import config_dict
 
@@ -37,10 +36,11 @@ from jaxintent.apps.stress._simulate import (
     simulate_acted,
     simulation_summary,
 )
-from jaxintent.pipeline import registry, train
+from jaxintent.pipeline import CLASSIFIERS, classifiers_folder, registry, trained
 from jaxintent.reliability import registry as fusion_models
 from jaxintent.scenario import Scenario
 from jaxintent.timing import Timings
+from jaxintent.world.cache import WorldCache
 
 log = logging.getLogger("jaxintent")
 
@@ -84,7 +84,8 @@ class StressResults(NamedTuple):
         return {key: d[key] for key in order}
 
 
-def run(config: config_dict.ConfigDict, out: str | Path, *, progress: bool = True
+def run(config: config_dict.ConfigDict, out: str | Path, *, progress: bool = True,
+        classifiers: str | Path | None = None, cache: WorldCache | None = None
         ) -> StressResults:
     """Runs the stress test and writes ``stress.json``, ``gate.json``, ``risk_coverage.png``
     and, where offscreen rendering works, ``handovers.gif`` to ``out`` (in a multi-process
@@ -102,6 +103,15 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, progress: bool = Tru
         ``stress.simulation.backend`` choose the size and the simulator.
       out: output directory (created).
       progress: progress bars on stderr.
+      classifiers: a finished run's folder (e.g. of ``jaxintent reproduce``, whose
+        training inputs the stress config shares) whose classifiers to use instead of
+        training them: no world is generated then. Refused, naming the differing fields,
+        unless they were trained on this run's inputs
+        (:func:`jaxintent.pipeline.load_classifiers`).
+      cache: where generated world parts are taken from and kept
+        (:mod:`jaxintent.world.cache`); ``None``: generate everything.
+
+    The classifiers are saved in ``out/classifiers`` (by process 0), for later runs.
     """
     from jaxintent import world as world_lib
 
@@ -109,10 +119,12 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, progress: bool = Tru
     out = Path(out)
     timings = Timings(announce=progress)
     scenario = Scenario.from_dict(config.scenario.to_dict())
-    with timings.timed("train"):
-        dataset = world_lib.generate(config, progress=progress)
-        classifiers = train(dataset, config, key=jax.random.PRNGKey(config.seed),
-                            progress=progress)
+    reuse = None if classifiers is None else classifiers_folder(classifiers)
+    save = out / CLASSIFIERS if distributed.is_main() else None
+    with timings.timed("train" if reuse is None else "load_classifiers"):
+        dataset = (None if reuse is not None
+                   else world_lib.generate(config, progress=progress, cache=cache))
+        classifiers = trained(config, dataset, save, reuse=reuse, progress=progress)
     moip = classifiers.params["gesture"]
     splits = ("calibration", "test")
     with timings.timed("pool"):  # the same recordings for every replicate of a split
