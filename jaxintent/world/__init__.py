@@ -22,6 +22,7 @@ trained on.
 
 from __future__ import annotations
 
+import functools
 import logging
 
 import numpy as np
@@ -31,13 +32,16 @@ from jaxintent import progress as progress_lib
 from jaxintent import seeds
 from jaxintent.data.types import Dataset
 from jaxintent.scenario import Scenario
+from jaxintent.world import _pool
 from jaxintent.world._episodes import generate_episodes, timeline_of, training_gaze
+from jaxintent.world._pool import concurrently
 from jaxintent.world.cache import WorldCache, part_inputs
 from jaxintent.world.timeline import TIMELINES
 
 log = logging.getLogger("jaxintent")
 
-__all__ = ["PARTS", "TIMED_PARTS", "TIMELINES", "WorldCache", "evaluation_noise", "generate",
+__all__ = ["PARTS", "TIMED_PARTS", "TIMELINES", "WorldCache", "concurrently",
+           "evaluation_noise", "generate",
            "generate_episodes", "part_streams", "timeline_of", "training_gaze",
            "voice_partition"]
 
@@ -118,17 +122,24 @@ def generate(config: config_dict.ConfigDict, *, seed: int | None = None,
     ]
     chosen = [(step, field) for step, field in zip(steps, made, strict=True)
               if field in wanted]
+    def part(name, make, field):
+        if cache is None:
+            return make()
+        value, hit = cache.part(part_inputs(config, field, seed=seed, timeline=timeline),
+                                scenario, make)
+        if hit:
+            log.info("world: %s from the cache (%s)", name, cache.folder)
+        return value
+
     out = dict.fromkeys(made)
+    # Each part draws from its own stream, so the parts may be made side by side: the
+    # sentence chains of the keyword clips and of both episode sets then share the workers.
+    values = _pool.concurrently([functools.partial(part, name, make, field)
+                                 for (name, make), field in chosen], workers)
     with progress_lib.bar(chosen, desc="world", unit="part", disable=not progress) as bar:
-        for (name, make), field in bar:
+        for ((name, _), field), value in zip(bar, values, strict=True):
             bar.set_postfix_str(name)
-            if cache is None:
-                out[field] = make()
-                continue
-            inputs = part_inputs(config, field, seed=seed, timeline=timeline)
-            out[field], hit = cache.part(inputs, scenario, make)
-            if hit:
-                log.info("world: %s from the cache (%s)", name, cache.folder)
+            out[field] = value
     return Dataset(
         scenario=scenario, keywords=out["keywords"], gesture=out["gesture"],
         gaze=out["gaze"], objects=out["objects"], episodes=out["episodes"],

@@ -23,18 +23,21 @@ from __future__ import annotations
 
 import atexit
 import collections
+import concurrent.futures
 import contextlib
 import os
 import pickle
 import subprocess
 import sys
 import threading
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import Future
+from typing import TypeVar
 
 from jaxintent.world import _espeak
 from jaxintent.world._espeak import Utterance, utter
 
+T = TypeVar("T")
 ENV_WORKERS = "JAXINTENT_WORKERS"
 # A worker runs _espeak.py as its main module: numpy, scipy.signal, ctypes, espeakng_loader.
 _BOOT = "import runpy, sys; runpy.run_path(sys.argv[1], run_name='__main__')"
@@ -258,6 +261,34 @@ def shutdown(*, kill: bool = False) -> None:
 
 
 atexit.register(shutdown)
+
+
+def concurrently(calls: Sequence[Callable[[], T]], workers: int | None = None
+                 ) -> Iterator[T]:
+    """The results of ``calls``, in order: where the pool speaks in parallel, each call
+    runs in a thread of its own, so that several generators whose utterances form chains
+    (one sentence after another) keep the workers busy together; else one after another.
+
+    Every call must draw only from random generators of its own (as each part of a
+    dataset, and each stress pool level, does): then no result depends on the order in
+    which they run, and the bytes are those of the calls made one after another.
+    """
+    calls = list(calls)
+    if len(calls) < 2 or not get(workers).parallel:
+        return (call() for call in calls)
+    executor = concurrent.futures.ThreadPoolExecutor(len(calls),
+                                                     thread_name_prefix="jaxintent-world")
+    futures = [executor.submit(call) for call in calls]
+    executor.shutdown(wait=False)
+
+    def results():
+        try:
+            for future in futures:
+                yield future.result()
+        finally:
+            for future in futures:
+                future.cancel()
+    return results()
 
 
 @contextlib.contextmanager

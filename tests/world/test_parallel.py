@@ -146,3 +146,17 @@ def test_workers_load_no_jaxintent_and_no_jax():
     out = subprocess.run([sys.executable, "-c", code, _espeak.__file__], check=True,
                          capture_output=True, text=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_a_whole_dataset_made_part_beside_part_is_the_serial_bytes():
+    """``generate`` makes its parts side by side where the workers speak in parallel."""
+    from jaxintent import world
+    from tests.helpers import SMALLEST
+
+    config = load_config("smoke", [o for o in SMALLEST if o.startswith("world.")]
+                         + ["world.speech.training_sentences=1"])
+    serial = world.generate(config, progress=False, workers=1)
+    parallel = world.generate(config, progress=False, workers=2)
+    for part in world.PARTS[:-1]:  # the dataset's parts ("voices" is the partition's stream)
+        _assert_same(getattr(parallel, part), getattr(serial, part))
+    assert parallel.provenance == serial.provenance

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
@@ -89,12 +90,15 @@ def build_pool(config: config_dict.ConfigDict, classifiers: Classifiers, scenari
     labels = np.repeat(np.arange(k, dtype=np.int32), s.pool.per_intention)
     parts = []
     world = config.world
+    # Each level's episodes draw from their own stream: generated side by side, their
+    # sentence chains share the synthesis workers.
+    generated = world_lib.concurrently([functools.partial(
+        world_lib.generate_episodes, scenario, world, labels,
+        seeds.stream(config.seed, episode_stream, replicate, i), split=split,
+        partition=partition) for i in range(len(s.pool.levels))])
     levels = progress_lib.bar(list(s.pool.levels.items()), desc=f"{split} pool", unit="level",
                               disable=not progress)
-    for i, (name, level) in enumerate(levels):
-        episodes = world_lib.generate_episodes(
-            scenario, world, labels, seeds.stream(config.seed, episode_stream, replicate, i),
-            split=split, partition=partition)
+    for i, ((name, level), episodes) in enumerate(zip(levels, generated, strict=True)):
         degradation = check_level(level, f"stress.pool.levels.{name}")
         if degradation:
             episodes = degrade_episodes(
