@@ -38,7 +38,9 @@ def jax_stages(name, variables, inputs, num_labels: int, repeat: int) -> dict:
     model = speech.make_model(name, num_labels)
     tx = _train._optimizer(_train.Optimizer("sgd", 0.1, (), 0.9, 1e-5))
     state = [_train._new_state(model, jax.tree.map(jnp.copy, variables), tx)]
-    network = jax.jit(_train._update, donate_argnums=0)
+    # Compiled as the real step compiles it.
+    network = jax.jit(_train._update, donate_argnums=0,
+                      compiler_options=_train.COMPILER_OPTIONS)
 
     def run_network():
         state[0], loss = network(state[0], features, labels, keys[2])

@@ -336,7 +336,16 @@ def _keyword_of(intention) -> str:
     return f"{intention.name} (said {intention.keyword!r})"
 
 
-@functools.partial(jax.jit, static_argnames=("augmentation",), donate_argnames=("state",))
+# The training step is compiled without XLA:CPU's YNNPACK convolutions, which are 1.5-5x
+# slower than its Eigen ones on these layers, backward passes most: the step's network
+# part (batch 64, 2-core AMD EPYC, jax 0.10.2) takes 135 ms instead of 250 ms for
+# res8-narrow and 920 ms instead of 2.6 s for cnn-trad-pool2. An option of this executable
+# alone, so no other computation changes; only XLA:CPU reads it.
+COMPILER_OPTIONS = {"xla_cpu_experimental_ynn_fusion_type": ""}
+
+
+@functools.partial(jax.jit, static_argnames=("augmentation",), donate_argnames=("state",),
+                   compiler_options=COMPILER_OPTIONS)
 def _train_step(state: TrainState, audio, noise, context, index, silent, label, key, *,
                 augmentation: Augmentation) -> tuple[TrainState, jax.Array]:
     """One optimiser step on a batch: augment, MFCC, cross-entropy, update.

@@ -169,11 +169,12 @@ def test_the_stream_ends_where_the_batch_pipeline_does(run):
 
 @pytest.fixture(scope="module")
 def reused(run, tmp_path_factory):
-    """The same job on the first run's classifiers, without learned fusion (not an input
-    of the classifiers, so it does not stand in the way of their reuse)."""
+    """The same job on the first run's classifiers, without learned fusion or degraded
+    conditions (no classifier's input, so they do not stand in the way of the reuse)."""
     first, _ = run
     out = tmp_path_factory.mktemp("reused")
-    assert cli.main(["reproduce", "--config", "smoke", "--set", "reliability.methods=()",
+    less = ["reliability.methods=()", "reliability_conditions={}", "reliability_mixed={}"]
+    assert cli.main(["reproduce", "--config", "smoke", *[a for o in less for a in ("--set", o)],
                      "--classifiers", str(first), "--out", str(out), "--overwrite",
                      "--quiet"]) == 0
     return out, json.loads((out / "results.json").read_text())
