@@ -11,15 +11,23 @@ jax.config.update("jax_numpy_rank_promotion", "raise")
 
 
 def pytest_configure(config):
-    """The commands' world cache (jaxintent.world.cache) in a folder of this session's own,
-    shared by the xdist workers (they inherit the environment of the process that starts
-    them), never the user's ~/.cache; and serial world synthesis, since the workers
-    already keep every core busy."""
-    if hasattr(config, "workerinput"):
-        return
-    os.environ.setdefault("JAXINTENT_WORKERS", "1")
-    config._world_cache = tempfile.mkdtemp(prefix="jaxintent-test-cache-")
-    os.environ["JAXINTENT_CACHE"] = config._world_cache
+    """The commands' world cache (jaxintent.world.cache) and JAX's compilation cache in a
+    folder of this session's own, shared by the xdist workers (they inherit the
+    environment of the process that starts them), never the user's ~/.cache; and serial
+    world synthesis, since the workers already keep every core busy."""
+    if not hasattr(config, "workerinput"):
+        os.environ.setdefault("JAXINTENT_WORKERS", "1")
+        config._world_cache = tempfile.mkdtemp(prefix="jaxintent-test-cache-")
+        os.environ["JAXINTENT_CACHE"] = config._world_cache
+        # XLA's executables too, for every test process and the processes they start:
+        # many end-to-end tests compile the same steps (a speech training step, an SVM
+        # fit) at the same shapes, and a compiled one is read back instead.
+        os.environ["JAX_COMPILATION_CACHE_DIR"] = os.path.join(config._world_cache, "xla")
+        os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.5"
+    # This process imported JAX before the variables were set.
+    jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
+    jax.config.update("jax_persistent_cache_min_compile_time_secs",
+                      float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"]))
 
 
 def pytest_unconfigure(config):

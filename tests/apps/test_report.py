@@ -164,14 +164,15 @@ def test_report_markdown_captions_every_figure():
         assert lines[image + 2] == f"*{report.CAPTIONS[f]}*"
 
 
-def _header_of(n_per_intention, data):
+def _header_of(n_per_intention, data, reused=None):
     labels, evaluation = _evaluation(n_per_intention)
     speech = {"model": "res8-narrow", "speakers": {"test": 1}, "keyword_test_accuracy": 0.1,
               "dev_accuracy": 0.1, "best_epoch": 0, "epochs": 2}
     results = SimpleNamespace(
         labels=labels, intentions=INTENTIONS, all_fused=evaluation.metrics[-1], data=data,
         timing_s={"data": 1.0, "total": 3.0}, config={"seed": 0}, versions={"jax": "x"},
-        machine={"jax_backend": "cpu", "platform": "p"}, classifiers={"speech": speech})
+        machine={"jax_backend": "cpu", "platform": "p"}, classifiers={"speech": speech},
+        classifiers_from=reused)
     return report._header(results)
 
 
@@ -190,3 +191,10 @@ def test_a_report_on_recordings_names_them_and_not_the_simulation():
     text = "\n".join(mine)
     assert "on **your recordings** (`data/mine`)" in text
     assert "simulated kitchen" not in text and "results/diagnosis" not in text
+
+
+def test_a_report_on_reused_classifiers_says_where_they_were_trained():
+    assert not any("reused" in line for line in _header_of(10, None))
+    lines = _header_of(10, None, reused="runs/default/classifiers")
+    assert ("- classifiers reused from `runs/default/classifiers` (trained there on this "
+            "run's inputs), not trained in this run") in lines

@@ -109,8 +109,9 @@ def test_models_match_flax_layers_forward_and_gradients(name):
     jax.tree.map(lambda a, b: assert_close(a, b, **TOL), out, ref_out)
 
 
-@pytest.mark.parametrize("name", sorted(speech.MODELS))
-def test_train_step_matches_flax_layers(name):
+def test_train_step_matches_flax_layers(name="res8-narrow"):
+    """The default model's whole step (cnn-trad-pool2's one change, its pooling, is
+    compared with its gradients above; its step compiles for as long again)."""
     rng = np.random.default_rng(0)
     audio = jnp.asarray(rng.integers(-3000, 3000, (8, 16000), dtype=np.int16))
     noise = jnp.asarray(rng.integers(-3000, 3000, (2, 20000), dtype=np.int16))

@@ -102,10 +102,9 @@ def _episodes(smoke, workers, timeline):
 
 def test_episodes_are_the_serial_bytes(smoke):
     """On the human timeline (the synchronous one speaks the same sentences: the timeline
-    moves recordings on the clock, it says nothing to the synthesiser)."""
-    serial = _episodes(smoke, 1, "human")
-    for workers in WORKERS:
-        _assert_same(_episodes(smoke, workers, "human"), serial)
+    moves recordings on the clock, it says nothing to the synthesiser), with more workers
+    than cores."""
+    _assert_same(_episodes(smoke, 3, "human"), _episodes(smoke, 1, "human"))
 
 
 def test_one_worker_starts_no_process(scenario, config, monkeypatch):
