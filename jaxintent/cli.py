@@ -96,6 +96,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"jaxintent {args.command}: {e}", file=sys.stderr)
         return 1
     _log_to_stderr(quiet=bool(getattr(args, "quiet", False)), runtime=runtime)
+    from jaxintent.commands import _compilation
+
+    _compilation.enable()
     with distributed.fail_fast():
         code = int(args._run(args) or 0)
     if code and runtime is not None:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -51,8 +52,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "library versions), and takes it from there the next time. The folder is "
         "$JAXINTENT_CACHE, else $XDG_CACHE_HOME/jaxintent or ~/.cache/jaxintent; "
         "JAXINTENT_CACHE=off turns the cache off. It may be moved or deleted at any time; "
-        "a damaged entry is regenerated.")
-    cache.add_argument("--clear", action="store_true", help="delete every cached part")
+        "a damaged entry is regenerated. Beside it, xla/ keeps the commands' compiled XLA "
+        "executables (JAX's persistent compilation cache), one folder per CPU kind.")
+    cache.add_argument("--clear", action="store_true",
+                       help="delete every cached part and compiled executable")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -104,8 +107,13 @@ def _cache(args: argparse.Namespace) -> int:
     parts = ", ".join(f"{n} {p}" for p, n in sorted(stats.parts.items())) or "nothing"
     print(f"{stats.path}: {stats.entries} cached world part(s), {stats.bytes / 1e6:.1f} MB "
           f"({parts})")
+    xla = root / "xla"
+    if xla.is_dir():
+        size = sum(f.stat().st_size for f in xla.rglob("*") if f.is_file())
+        print(f"{xla}: compiled XLA executables of the commands, {size / 1e6:.1f} MB")
     if args.clear:
         print(f"cleared {cache.clear()} part(s)")
+        shutil.rmtree(xla, ignore_errors=True)
     return 0
 
 
