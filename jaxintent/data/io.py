@@ -25,9 +25,6 @@ leaves half a dataset.
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -35,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from jaxintent.data import _checks, _manifest, _parts
+from jaxintent.data._atomic import replaced_folder
 from jaxintent.data._manifest import EPISODE_SPLITS, MANIFEST
 from jaxintent.data._manifest import FORMAT as FORMAT
 from jaxintent.data._manifest import FORMAT_VERSION as FORMAT_VERSION
@@ -65,21 +63,9 @@ def save(dataset: Dataset, path: str | Path, *, overwrite: bool = False,
     if path.exists() and not overwrite:
         raise ValueError(f"{path}: already exists (pass overwrite=True / --overwrite to "
                          "replace it)")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=path.parent))
-    try:
+    with replaced_folder(path) as tmp:
         manifest = _write_parts(dataset, tmp, progress or (lambda _: None))
         (tmp / MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n")
-        if path.exists():
-            old = path.with_name(f".{path.name}.old-{os.getpid()}")
-            path.rename(old)
-            tmp.rename(path)
-            shutil.rmtree(old)
-        else:
-            tmp.rename(path)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return path
 
 

@@ -15,9 +15,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
-import shutil
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +22,7 @@ import jax
 from ml_collections import config_dict
 
 from jaxintent import fingerprint
+from jaxintent.data._atomic import replaced_folder
 from jaxintent.data.types import Dataset
 from jaxintent.modality import Modality
 from jaxintent.pipeline import registry
@@ -95,25 +93,13 @@ def save_classifiers(classifiers: Classifiers, folder: str | Path, inputs: dict[
     :func:`training_inputs`) to ``folder``, replacing what it held (atomically: a temporary
     folder, then a rename). Returns ``folder``."""
     folder = Path(folder)
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.tmp-", dir=folder.parent))
-    try:
+    with replaced_folder(folder) as tmp:
         files = {}
         for m in classifiers.modalities:
             files[m.name] = f"{m.name}{m.checkpoint_suffix}"
             m.save(classifiers.params[m.name], tmp / files[m.name])
         (tmp / INDEX).write_text(json.dumps({"format": FORMAT, "files": files,
                                              "inputs": inputs}, indent=1) + "\n")
-        if folder.exists():
-            old = folder.with_name(f".{folder.name}.old-{os.getpid()}")
-            folder.rename(old)
-            tmp.rename(folder)
-            shutil.rmtree(old)
-        else:
-            tmp.rename(folder)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return folder
 
 

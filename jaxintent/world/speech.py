@@ -304,19 +304,12 @@ def _sentence_windows(scenario: Scenario, config, speakers, rng, synth=_pool.INL
     with synth.chain():
         for styles in speakers:
             for i in range(config.training_sentences):
-                label = i % scenario.num_intentions
-                templates = scenario.templates_for(label)
-                keyword = scenario.intentions[label].keyword
-                text = templates[rng.integers(len(templates))].format(keyword=keyword)
+                text, keyword = _command_text(scenario, i % scenario.num_intentions, rng)
                 v = styles[rng.integers(len(styles))]
                 said = synth.submit(_prosody(text, v, config, rng, studio=True))
                 if finish is not None:
                     finish()
-                speech, spans = said.result()
-                tokens = text.split()
-                if len(spans) != len(tokens):
-                    raise RuntimeError(f"eSpeak NG reported {len(spans)} words for {text!r} "
-                                       f"({len(tokens)} words); cannot find the keyword")
+                speech, spans, tokens = _words_of(said, text)
                 kind = ("white", "pink", "hum")[rng.integers(3)]
                 level = _rms_db(speech) - rng.uniform(*config.keyword_snr_db)
                 draws = _noise_draws(kind, len(speech) + 2 * pad, config, rng)
@@ -419,18 +412,12 @@ def synthesize_commands(scenario: Scenario, config: config_dict.ConfigDict,
     finish = None  # the previous sentence's noise floor, mixed in while this one is spoken
     with _pool.session(workers) as synth, synth.chain():
         for label in labels:
-            templates = scenario.templates_for(int(label))
-            keyword = scenario.intentions[label].keyword
-            text = templates[rng.integers(len(templates))].format(keyword=keyword)
+            text, keyword = _command_text(scenario, label, rng)
             v = voices[rng.integers(len(voices))]
             said = synth.submit(_prosody(text, v, config, rng))
             if finish is not None:
                 finish()
-            speech, spans = said.result()
-            tokens = text.split()
-            if len(spans) != len(tokens):
-                raise RuntimeError(f"eSpeak NG reported {len(spans)} words for {text!r} "
-                                   f"({len(tokens)} words); cannot find the keyword")
+            speech, spans, tokens = _words_of(said, text)
             pad = (rng.uniform(*config.sentence_pad_s, size=2) * SAMPLE_RATE).astype(int)
             kind = config.noise_kinds[rng.integers(len(config.noise_kinds))] \
                 if config.noise_kinds else "white"
@@ -445,6 +432,24 @@ def synthesize_commands(scenario: Scenario, config: config_dict.ConfigDict,
     return Commands(Sentences(audio=tuple(audio), texts=np.asarray(texts, dtype=str),
                               speakers=np.asarray(speakers, dtype=str)),
                     np.asarray(onsets, np.float64))
+
+
+def _command_text(scenario: Scenario, label, rng: np.random.Generator) -> tuple[str, str]:
+    """A command for intention ``label`` (a template drawn uniformly) and its keyword."""
+    templates = scenario.templates_for(int(label))
+    keyword = scenario.intentions[int(label)].keyword
+    return templates[rng.integers(len(templates))].format(keyword=keyword), keyword
+
+
+def _words_of(said, text: str):
+    """A spoken sentence's ``(waveform, word spans, words)`` from its pending synthesis,
+    with eSpeak NG's word count checked against the text's (the keyword is found by it)."""
+    speech, spans = said.result()
+    tokens = text.split()
+    if len(spans) != len(tokens):
+        raise RuntimeError(f"eSpeak NG reported {len(spans)} words for {text!r} "
+                           f"({len(tokens)} words); cannot find the keyword")
+    return speech, spans, tokens
 
 
 def _check_config(config, scenario: Scenario) -> None:
