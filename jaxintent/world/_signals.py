@@ -13,7 +13,7 @@ import numpy as np
 
 from jaxintent.data.types import SAMPLE_RATE
 from jaxintent.world import _espeak, _pool
-from jaxintent.world._espeak import _FULL_SCALE, Utterance, _rms_db, utter
+from jaxintent.world._espeak import _FULL_SCALE, Utterance, _rms_db
 from jaxintent.world._voices import _Voice
 
 CLIP_SAMPLES = SAMPLE_RATE  # one second
@@ -23,24 +23,14 @@ if _espeak.SAMPLE_RATE != SAMPLE_RATE:
                       "jaxintent.data.types.SAMPLE_RATE")
 
 
-def _speak_jittered(text: str, v: _Voice, config, rng, *, studio: bool = False) -> np.ndarray:
-    """One utterance of ``v`` at 16 kHz (float, trimmed), with prosody and level jitter.
+def _prosody(text: str, v: _Voice, config, rng, *, studio: bool = False) -> Utterance:
+    """The draws of one utterance of ``v``: its pitch, rate and level jitter and seed;
+    :func:`jaxintent.world._espeak.utter` speaks it (16 kHz float, trimmed, with eSpeak's
+    word boundaries).
 
     ``studio``: recorded for training, with the gain kept below clipping (peak ≤ -1 dBFS);
     otherwise a loud talker may clip, as in the kitchen.
     """
-    return _speak_aligned(text, v, config, rng, studio=studio)[0]
-
-
-def _speak_aligned(text: str, v: _Voice, config, rng, *, studio: bool = False
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_speak_jittered` with eSpeak's word boundaries: ``(speech, spans [W, 2])``,
-    each word's ``[start, end)`` in the trimmed 16 kHz samples."""
-    return utter(_prosody(text, v, config, rng, studio=studio))
-
-
-def _prosody(text: str, v: _Voice, config, rng, *, studio: bool = False) -> Utterance:
-    """The draws of one utterance of ``v``: its pitch, rate and level jitter and seed."""
     pitch = v.pitch + rng.uniform(-1, 1) * config.pitch_jitter
     rate = v.rate + rng.uniform(-1, 1) * config.rate_jitter_wpm
     level = v.level_dbfs + rng.uniform(-1, 1) * config.level_jitter_db

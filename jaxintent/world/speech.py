@@ -74,9 +74,6 @@ from jaxintent.world._signals import (  # noqa: F401 -- CLIP_SAMPLES, NOISE_KIND
     _prosody,
     _rms_db,
     _scaled,
-    _scaled_noise,
-    _speak_aligned,
-    _speak_jittered,
     _to_pcm,
 )
 from jaxintent.world._voices import (  # noqa: F401 -- public names re-exported here
