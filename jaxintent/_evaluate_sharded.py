@@ -83,7 +83,7 @@ def _sharded(mesh, axis, c, per_example, num_bins, masked, weighted):
 
     rows, replicated = P(axis), P()
     per = P(None, axis) if per_example else None
-    out = SubsetSummary(*([replicated] * 12), max_probability=per, correct=per)
+    out = SubsetSummary._make([replicated] * (len(SubsetSummary._fields) - 2) + [per, per])
     function = jax.shard_map(
         local, mesh=mesh, out_specs=out, check_vma=False,
         in_specs=(rows, rows, rows if masked else None, replicated if weighted else None,

@@ -57,7 +57,7 @@ class SubsetSummary(NamedTuple):
     the count-weighted formulas in the module docstring (variance · count is M2).
     """
 
-    count: jax.Array                   # [] int32: N, the examples measured
+    count: jax.Array  # type: ignore[assignment]  # [] int32: N, the examples measured
     accuracy: jax.Array                # [S] fraction whose most probable intention is true
     nll: jax.Array                     # [S] mean −log p(true intention), nats
     brier: jax.Array                   # [S] mean Σ_k (p_k − [y = k])²
@@ -97,7 +97,8 @@ _aurc_all = jax.jit(jax.vmap(_aurc))
 class _Sums(NamedTuple):
     """The scan's carry: one chunk's (or the running) statistics."""
 
-    count: jax.Array         # [] int32 valid examples
+    count: jax.Array  # type: ignore[assignment]  # [] int32 valid examples (shadows
+    #                   tuple.count, as optax's optimiser states' count does)
     correct: jax.Array       # [S] int32
     mean: jax.Array          # [Q, S] means of _QUANTITIES
     m2: jax.Array            # [Q, S] sums of squared deviations from the mean

@@ -57,4 +57,4 @@ def load(cls: type[P], path: str | Path, *, format: str) -> P:
     missing = [f for f in cls._fields if f not in fields]
     if missing:
         raise ValueError(f"{path}: checkpoint lacks field(s) {missing} of {cls.__name__}")
-    return cls(**{f: jnp.asarray(fields[f]) for f in cls._fields})
+    return cls._make(jnp.asarray(fields[f]) for f in cls._fields)

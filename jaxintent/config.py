@@ -18,9 +18,7 @@ import importlib.util
 from collections.abc import Sequence
 from pathlib import Path
 
-from ml_collections import config_dict
-
-ConfigDict = config_dict.ConfigDict
+from ml_collections.config_dict import ConfigDict
 
 
 def load_config(spec: str | Path, overrides: Sequence[str] = (), *,
@@ -149,6 +147,8 @@ def _module(spec: str | Path, shipped: list[str], what: str):
     path = Path(spec)
     if path.suffix == ".py" and path.exists() and path.resolve().parent != _shipped_dir():
         module_spec = importlib.util.spec_from_file_location(f"_jaxintent_config_{path.stem}", path)
+        if module_spec is None or module_spec.loader is None:
+            raise ValueError(f"{what} {str(spec)!r}: cannot be imported as a Python module")
         module = importlib.util.module_from_spec(module_spec)
         module_spec.loader.exec_module(module)
         return module
@@ -163,6 +163,9 @@ def _shipped_dir() -> Path:
     # Found, not imported: the shipped configs compose the modalities and the robot, which
     # sit above this core module (configs are looked up by name, like plugins).
     spec = importlib.util.find_spec("jaxintent.configs")
+    if spec is None or spec.origin is None:
+        raise ImportError("jaxintent.configs is not installed: reinstall jaxintent (its "
+                          "wheel ships configs/ as jaxintent.configs)")
     return Path(spec.origin).resolve().parent
 
 

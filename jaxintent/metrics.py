@@ -50,10 +50,12 @@ def max_probability(log_probs: jax.Array) -> jax.Array:
     return jnp.exp(jnp.max(log_probs, axis=-1))
 
 
-def confidence(log_probs: jax.Array, measure: ConfidenceMeasure) -> jax.Array:
+def confidence(log_probs: jax.Array, measure: str) -> jax.Array:
     """[...] confidence, larger = more certain: max probability, −entropy or score difference.
 
-    ``measure`` is a Python string (static under ``jit``).
+    ``measure`` is one of :data:`CONFIDENCE_MEASURES` (a :data:`ConfidenceMeasure`), a
+    Python string (static under ``jit``); configs name it, so any other string is a
+    ``ValueError`` here rather than a type error.
     """
     if measure == "max_probability":
         return max_probability(log_probs)
@@ -105,7 +107,7 @@ def calibration_bins(log_probs: jax.Array, labels: jax.Array, num_bins: int = 15
 
 
 def ece(log_probs: jax.Array, labels: jax.Array, num_bins: int = 15) -> jax.Array:
-    """Expected calibration error Σ_b (n_b / N) |acc_b − conf_b| (equal-width bins)."""
+    """Expected calibration error ``Σ_b (n_b / N) |acc_b − conf_b|`` (equal-width bins)."""
     conf, acc, count = calibration_bins(log_probs, labels, num_bins)
     return jnp.sum(count * jnp.abs(acc - conf)) / jnp.sum(count)
 

@@ -50,25 +50,28 @@ from jaxintent.scenario import Scenario
 UNAVAILABLE = 0.0  # every entry of a log-probability row whose modality is unavailable
 
 
+# The pipeline passes the leading arguments by position (``/``), so a modality names them
+# as it likes (``clips``, ``reaches``, ``model``); the keywords are fixed.
 class FitFn(Protocol):
-    def __call__(self, data: Any, scenario: Scenario, config: config_dict.ConfigDict, *,
+    def __call__(self, data: Any, scenario: Scenario, config: config_dict.ConfigDict, /, *,
                  key: jax.Array, progress: bool = False) -> Any: ...
 
 
 class PredictFn(Protocol):
     def __call__(self, params: Any, episodes: Episodes, scenario: Scenario,
-                 config: config_dict.ConfigDict) -> tuple[jax.Array, jax.Array]: ...
+                 config: config_dict.ConfigDict, /
+                 ) -> tuple[jax.Array | np.ndarray, jax.Array | np.ndarray]: ...
 
 
 class PrefixFn(Protocol):
     def __call__(self, params: Any, episodes: Episodes, scenario: Scenario,
-                 config: config_dict.ConfigDict, times: np.ndarray
-                 ) -> tuple[jax.Array, jax.Array]: ...
+                 config: config_dict.ConfigDict, times: np.ndarray, /
+                 ) -> tuple[jax.Array | np.ndarray, jax.Array | np.ndarray]: ...
 
 
 class QualityFn(Protocol):
     def __call__(self, params: Any, episodes: Episodes, scenario: Scenario,
-                 config: config_dict.ConfigDict) -> jax.Array | np.ndarray: ...
+                 config: config_dict.ConfigDict, /) -> jax.Array | np.ndarray: ...
 
 
 def _no_summary(params: Any) -> dict[str, Any]:

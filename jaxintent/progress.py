@@ -55,6 +55,11 @@ def _is_terminal(stream) -> bool:
 class _Lines(tqdm):
     """A tqdm that writes each refresh as one line instead of redrawing one."""
 
+    # tqdm's own attributes (set by its __init__; tqdm ships no types)
+    disable: bool
+    n: int
+    last_print_n: int
+
     def display(self, msg=None, pos=None):
         del pos
         self.fp.write((msg or self.__str__()).strip() + "\n")

@@ -280,8 +280,9 @@ def _numbers(value: Any, where: str, size: int = 3, unit: str = "x, y, z in metr
 
 
 def _habits(value: Any, k: int, n: int) -> None:
+    shape: tuple[int, ...] | str | None
     try:
-        shape = np.shape(value) if isinstance(value, tuple | list) else None
+        shape = tuple(np.shape(value)) if isinstance(value, tuple | list) else None
     except ValueError:  # rows of different lengths
         shape = "rows of different lengths"
     if shape != (k, n):

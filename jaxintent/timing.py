@@ -1,5 +1,7 @@
 """Wall-clock timings of named stages, for the ``timing_s`` section of every result file.
 
+For example::
+
     timings = Timings()
     with timings.timed("train"):
         ...

@@ -29,11 +29,11 @@ SUM_TOLERANCE = 1e-3
 class Problem(NamedTuple):
     """The first thing wrong with a stack of distributions.
 
-    ``index`` is an entry of the array (every axis) or, when ``row`` is set, a row (every
+    ``position`` is an entry of the array (every axis) or, when ``row`` is set, a row (every
     axis but the last) whose sum is off; ``text`` words the problem given its position.
     """
 
-    index: tuple[int, ...]
+    position: tuple[int, ...]
     row: bool
     what: str                # e.g. "log-probabilities must be ≤ 0"
     found: str | None        # the offending value or row sum, as printed
@@ -58,7 +58,7 @@ def validate_distribution(x, *, log: bool = False, num_classes: int | None = Non
       x: [..., K] probabilities (``log=False``) or log-probabilities (``log=True``).
       log: whether ``x`` holds log-probabilities (entries ≤ 0, −inf allowed).
       num_classes: expected K, if known.
-      atol: tolerance on |Σ_k p_k − 1| per row.
+      atol: tolerance on ``|Σ_k p_k − 1|`` per row.
       name: what ``x`` is, for the error message (e.g. a file and field).
 
     Returns:
@@ -81,9 +81,9 @@ def validate_distribution(x, *, log: bool = False, num_classes: int | None = Non
     problem = first_problem(a, log=log, atol=atol)
     if problem is not None:
         if problem.row:
-            at = "it" if a.ndim == 1 else f"row {index_text(problem.index)}"
+            at = "it" if a.ndim == 1 else f"row {index_text(problem.position)}"
         else:
-            at = index_text(problem.index)
+            at = index_text(problem.position)
         raise ValueError(f"{name}: {problem.text(at)}")
     return a
 
@@ -102,6 +102,7 @@ def first_problem(a: np.ndarray, *, log: bool = False, atol: float = SUM_TOLERAN
         return Problem(index, False, what, None if show is None else _shown(a[index], 4, show))
 
     tol = Decimal(repr(atol))
+    checks: tuple[tuple[np.ndarray, str, Callable[[Decimal], bool] | None], ...]
     if log:
         checks = ((np.isnan(a), "contains NaN", None),
                   (a == np.inf, "log-probabilities contain +inf", None),

@@ -21,8 +21,10 @@ def pytest_configure(config):
         os.environ["JAXINTENT_CACHE"] = config._world_cache
         # XLA's executables too, for every test process and the processes they start:
         # many end-to-end tests compile the same steps (a speech training step, an SVM
-        # fit) at the same shapes, and a compiled one is read back instead.
-        os.environ["JAX_COMPILATION_CACHE_DIR"] = os.path.join(config._world_cache, "xla")
+        # fit) at the same shapes, and a compiled one is read back instead. A folder the
+        # environment names is used instead (.ci/run shares one with the wheel smoke).
+        os.environ.setdefault("JAX_COMPILATION_CACHE_DIR",
+                              os.path.join(config._world_cache, "xla"))
         os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.5"
     # This process imported JAX before the variables were set.
     jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])

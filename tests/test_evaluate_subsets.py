@@ -1,6 +1,5 @@
 """evaluate_subsets against fuse_subsets + jaxintent.metrics, chunk by chunk."""
 
-import doctest
 import json
 
 import jax
@@ -191,10 +190,6 @@ def test_rejects_wrong_shapes():
         ji.evaluate_subsets(lp, labels, mask[:, :2])
     with pytest.raises(ValueError, match="chunk"):
         ji.evaluate_subsets(lp, labels, chunk=0)
-
-
-def test_docstring_example():
-    assert doctest.testmod(_evaluate_subsets).failed == 0
 
 
 def test_benchmark_table_renders_the_evaluate_subsets_rows(tmp_path):

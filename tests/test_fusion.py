@@ -1,6 +1,5 @@
 """Fusion against a float64 numpy reference, and the algebra of the opinion pool."""
 
-import doctest
 import re
 
 import jax
@@ -12,7 +11,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 import jaxintent as ji
-from jaxintent import fusion, validation
+from jaxintent import validation
 from tests.helpers import assert_close, count_traces
 
 K = 9
@@ -302,12 +301,3 @@ def test_the_checking_mode_works_inside_jit_and_stages_nothing_when_off():
             jax.block_until_ready(jax.jit(lambda x: ji.fuse_subsets(x))(p[None]))
         lp = jnp.log(p)
         assert_close(jax.jit(lambda x: ji.fuse(x))(lp), ji.fuse(lp))
-
-
-def test_docstring_examples():
-    assert doctest.testmod(fusion).failed == 0
-    finder = doctest.DocTestFinder()
-    runner = doctest.DocTestRunner()
-    for test in finder.find(validation.checks, "checks"):
-        runner.run(test)
-    assert runner.failures == 0

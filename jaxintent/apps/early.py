@@ -113,7 +113,7 @@ def _measures(log_probs: np.ndarray, available: np.ndarray, labels: np.ndarray,
     where no episode was available."""
     accuracy, entropy, ece, hit = (np.asarray(x) for x in _masked_measures(
         jnp.asarray(log_probs), jnp.asarray(available), jnp.asarray(labels)))
-    some = available.any(axis=0)
+    some = np.asarray(available.any(axis=0))
 
     def listed(x):
         return [float(v) if ok else None for v, ok in zip(x, some, strict=True)]
@@ -208,7 +208,7 @@ def save_stream(stream: Stream, labels: np.ndarray, intentions, path: str | Path
     """Writes a stream (and the episodes' labels) as one ``.npz``."""
     path = Path(path)
     write_npz(path, {"format": np.asarray(STREAM_FORMAT),
-                     "format_version": np.int64(STREAM_FORMAT_VERSION),
+                     "format_version": np.asarray(STREAM_FORMAT_VERSION, np.int64),
                      "times": stream.times, "log_probs": stream.log_probs,
                      "mask": stream.mask, "reach_onset": stream.reach_onset,
                      "reach_duration": stream.reach_duration,

@@ -89,8 +89,8 @@ def _early(runs) -> dict[str, Any]:
     for timeline, curves in first.items():
         if not all(timeline in (r.early_intention or {}) for r in runs):
             continue
-        entry = {"fractions": list(curves.fractions),
-                 "from_onset_s": list(curves.from_onset_s)}
+        entry: dict[str, Any] = {"fractions": list(curves.fractions),
+                                 "from_onset_s": list(curves.from_onset_s)}
         for by in ("by_fraction", "by_onset", "at_end"):
             entry[by] = {}
             for series in getattr(curves, by):
@@ -117,7 +117,7 @@ def _claims(runs) -> dict[str, Any]:
 
 
 def _fusion(runs) -> dict[str, Any]:
-    out = {}
+    out: dict[str, Any] = {}
     for condition, methods in runs[0].fusion_methods.items():
         out[condition] = {}
         for method in methods:

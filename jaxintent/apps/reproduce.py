@@ -123,21 +123,22 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, data: str | Path | N
     reuse = None if classifiers is None else classifiers_folder(classifiers)
     with timings.timed("data"):
         dataset = _dataset(config, data, progress, cache)
-    classifiers = trained(config, dataset, out / CLASSIFIERS, data=data, reuse=reuse,
-                          progress=progress, timings=timings)
+    models = trained(config, dataset, out / CLASSIFIERS, data=data, reuse=reuse,
+                     progress=progress, timings=timings)
     with timings.timed("predict"):
-        clean = {split: predict(classifiers, getattr(dataset, split), dataset.scenario, config)
+        clean = {split: predict(models, getattr(dataset, split), dataset.scenario, config)
                  for split in SPLITS}
     with timings.timed("fuse_and_evaluate"):
         test = dataset.episodes
+        assert test is not None  # _dataset checked
         evaluation = evaluate_all_subsets(clean["episodes"].log_probs, clean["episodes"].mask,
-                                          test.labels, classifiers.names)
+                                          test.labels, models.names)
         claims = paper.check_claims(evaluation.metrics)
     with timings.timed("fusion_methods"):
-        fusion_methods = compare_fusion(dataset, classifiers, clean, config, out / "outputs")
+        fusion_methods = compare_fusion(dataset, models, clean, config, out / "outputs")
     timeline = "recorded" if data is not None else world_timeline(config)
     with timings.timed("early_intention"):
-        curves, stream = early.early_curves(classifiers, test, dataset.scenario, config,
+        curves, stream = early.early_curves(models, test, dataset.scenario, config,
                                             final=clean["episodes"], timeline=timeline)
         early.save_stream(stream, test.labels, dataset.scenario.intention_names,
                           out / "outputs" / "stream-episodes.npz")
@@ -147,16 +148,16 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, data: str | Path | N
         with timings.timed("timeline_ablation"):
             other = next(t for t in TIMELINES if t != timeline)
             early_intention[other] = timeline_ablation(
-                config, classifiers, other, cache=cache, progress=progress,
+                config, models, other, cache=cache, progress=progress,
                 reuse=None if reuse is None else reuse / f"ablation-{other}",
                 save=out / CLASSIFIERS / f"ablation-{other}")
             _log_early(early_intention[other])
     results = Results(
-        config=config.to_dict(), modalities=classifiers.names,
+        config=config.to_dict(), modalities=models.names,
         intentions=dataset.scenario.intention_names, labels=np.asarray(test.labels),
         subsets=evaluation.metrics, claims=claims, fusion_methods=fusion_methods,
         fusion_comparisons={c: _comparisons(m) for c, m in fusion_methods.items()},
-        classifiers=classifiers.summary(), timing_s={}, versions=versions(),
+        classifiers=models.summary(), timing_s={}, versions=versions(),
         machine={"platform": platform.platform(), "jax_backend": jax.default_backend()},
         early_intention=early_intention,
         data={"source": "simulated kitchen" if data is None else "recorded",
@@ -166,7 +167,7 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, data: str | Path | N
         classifiers_from=None if reuse is None else str(reuse))
     with timings.timed("report"):
         report.write_report(results._replace(timing_s=timings.rounded()), evaluation,
-                            dataset, classifiers, out)
+                            dataset, models, out)
     results = results._replace(timing_s=timings.rounded(total=True))
     (out / "results.json").write_text(json.dumps(results.to_json(), indent=1,
                                                  default=_json_default) + "\n")
@@ -208,8 +209,10 @@ def timeline_ablation(config: config_dict.ConfigDict, classifiers: Classifiers,
     fitted = trained(config, dataset, save, reuse=reuse, modalities=refit, timeline=timeline,
                      progress=progress)
     both = classifiers._replace(params={**classifiers.params, **fitted.params})
-    final = predict(both, dataset.episodes, dataset.scenario, config)
-    curves, _ = early.early_curves(both, dataset.episodes, dataset.scenario, config,
+    episodes = dataset.episodes
+    assert episodes is not None  # generated: parts=("gaze", "episodes")
+    final = predict(both, episodes, dataset.scenario, config)
+    curves, _ = early.early_curves(both, episodes, dataset.scenario, config,
                                    final=final, timeline=timeline)
     return curves
 

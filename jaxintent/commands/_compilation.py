@@ -26,7 +26,9 @@ def enable() -> Path | None:
 
     from jaxintent.world.cache import default_dir
 
-    if os.environ.get("JAX_COMPILATION_CACHE_DIR") or jax.config.jax_compilation_cache_dir:
+    # getattr: JAX defines its option attributes at run time; its type stubs omit them
+    if (os.environ.get("JAX_COMPILATION_CACHE_DIR")
+            or getattr(jax.config, "jax_compilation_cache_dir", None)):
         return None
     root = default_dir()
     if root is None:

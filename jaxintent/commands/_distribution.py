@@ -21,6 +21,8 @@ def summarise(intentions, log_probs, key: str = "distribution") -> dict:
     ``top`` lists the intentions sharing the highest probability (within ``TIE_RTOL``);
     ``most_probable`` is the one of them, or ``None`` when several tie.
     """
+    import jax.numpy as jnp
+
     from jaxintent import metrics
 
     lp = np.asarray(log_probs, np.float32)
@@ -29,8 +31,8 @@ def summarise(intentions, log_probs, key: str = "distribution") -> dict:
            if q >= p.max() * (1 - TIE_RTOL)]
     return {key: {name: _exact(q) for name, q in zip(intentions, p, strict=True)},
             "most_probable": top[0] if len(top) == 1 else None, "top": top,
-            "entropy_nats": _exact(metrics.entropy(lp)),
-            "score_difference": _exact(metrics.score_difference(lp))}
+            "entropy_nats": _exact(metrics.entropy(jnp.asarray(lp))),
+            "score_difference": _exact(metrics.score_difference(jnp.asarray(lp)))}
 
 
 def lines(summary: dict, key: str = "distribution") -> list[str]:

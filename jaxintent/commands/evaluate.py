@@ -113,6 +113,7 @@ def table(result: dict) -> list[str]:
 def _evaluate(args: argparse.Namespace) -> dict:
     """Reads this process's rows of the file, evaluates every subset across the run."""
     import jax
+    import jax.numpy as jnp
     import numpy as np
     from jax.sharding import Mesh, NamedSharding
     from jax.sharding import PartitionSpec as P
@@ -135,10 +136,10 @@ def _evaluate(args: argparse.Namespace) -> dict:
     def rows(array, dtype):  # this process's rows only
         return distributed.shard_rows(lambda part: array[part].astype(dtype), n, sharding)
 
-    weights = None if weights is None else np.float32(weights)
     summary = evaluate_subsets_sharded(
         rows(outputs.log_probs, np.float32), rows(outputs.labels, np.int32),
-        rows(outputs.mask, bool), weights, mesh=mesh, count=n, chunk=args.chunk,
+        rows(outputs.mask, bool), None if weights is None else jnp.asarray(weights, jnp.float32),
+        mesh=mesh, count=n, chunk=args.chunk,
         per_example=True)
     summary = distributed.gather(summary)
     summary = summary._replace(max_probability=summary.max_probability[:, :n],

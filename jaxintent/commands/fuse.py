@@ -6,6 +6,7 @@ import argparse
 import json
 import re
 import sys
+from typing import Any
 
 import numpy as np
 
@@ -129,6 +130,8 @@ def _fuse_learned(path: str, modalities, intentions, log_probs: np.ndarray,
         loaded = reliability.load(path)
     except ValueError as e:
         raise ValueError(f"--params {e}") from None
+    if loaded.names is None:  # save() always writes them; a hand-made file may not
+        raise ValueError(f"--params {path}: names no modalities and intentions")
     known = list(loaded.names.modalities)
     unknown = [m for m in modalities if m not in known]
     if unknown:
@@ -147,19 +150,18 @@ def _fuse_learned(path: str, modalities, intentions, log_probs: np.ndarray,
     for row, m in zip(log_probs, modalities, strict=True):
         full[known.index(m)], mask[known.index(m)] = row, True
     signals = None
+    used: dict[str, dict[str, float]] = {}
     if fusion.model.needs_quality:
-        names = dict(zip(known, map(list, fusion.names.quality), strict=True))
-        width = max(map(len, names.values()), default=0)
-        signals, used = parse_quality(quality, modalities, names, width)
-        signals = jnp.asarray(signals[[modalities.index(m) if m in modalities else 0
-                                       for m in known]])
+        per_modality = dict(zip(known, map(list, loaded.names.quality), strict=True))
+        width = max(map(len, per_modality.values()), default=0)
+        table_signals, used = parse_quality(quality, modalities, per_modality, width)
+        signals = jnp.asarray(table_signals[[modalities.index(m) if m in modalities else 0
+                                             for m in known]])
     elif quality is not None:
         raise ValueError(f"--quality: the {fusion.name!r} model of --params {path} reads no "
                          "quality signals")
-    else:
-        used = {}
     weights = fusion.weights(signals)
-    applied = {"method": fusion.name, "description": fusion.model.description,
+    applied: dict[str, Any] = {"method": fusion.name, "description": fusion.model.description,
                "params": str(path),
                "weights": None if weights is None else
                {m: float(np.asarray(weights)[known.index(m)]) for m in modalities},

@@ -92,12 +92,13 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _evaluate(params, test, config, as_json: bool) -> int:
+    import jax.numpy as jnp
     import numpy as np
 
     from jaxintent import gesture, metrics
 
-    log_probs = np.stack([np.asarray(gesture.predict_log_proba(
-        params, x, min_samples=config.gesture.min_samples)) for x in test.human])
+    log_probs = jnp.stack([gesture.predict_log_proba(
+        params, x, min_samples=config.gesture.min_samples) for x in test.human])
     result = {"reaches": len(test.labels),
               "accuracy": float(metrics.accuracy(log_probs, test.labels)),
               "mean_entropy_nats": float(np.mean(metrics.entropy(log_probs))),

@@ -83,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
                                                         strict=True))
         print(f"use with: jaxintent fuse FILE --weights {flag}")
     if fusion.model.describe is not None:
+        assert fusion.names is not None  # a fit names its parameters by the outputs' axes
         for line in fusion.model.describe(fusion.params, fusion.names):
             print(line)
     print(f"wrote {path}")

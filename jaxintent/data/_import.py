@@ -109,7 +109,8 @@ def from_folders(root: str | Path, scenario: Scenario, *, tracker_rate: float = 
 
 def _files(folder: Path, suffix: str) -> list[Path]:
     """The ``suffix`` files of ``folder``, sorted; hidden files are ignored, others refused."""
-    files, other = [], []
+    files: list[Path] = []
+    other: list[Path] = []
     for p in folder.iterdir():
         if p.name.startswith("."):
             continue

@@ -33,8 +33,8 @@ def build_manifest(d: Dataset, parts: dict[str, Any]) -> dict[str, Any]:
 
 
 def _rate(d: Dataset, modality: str) -> float | None:
-    for part in (getattr(d, modality), d.episodes and getattr(d.episodes, modality),
-                 d.calibration and getattr(d.calibration, modality)):
+    splits = [e for e in (d.episodes, d.calibration) if e is not None]
+    for part in (getattr(d, modality), *(getattr(e, modality) for e in splits)):
         if part is not None:
             return float(part.sample_rate)
     return None

@@ -126,7 +126,7 @@ def _columns(path: Path, header: list[str]) -> _Columns:
                          f"in {','.join(header)!r}")
     rest = [c for c in range(len(header)) if c not in reserved.values()]
     quality = [c for c in rest if "." in header[c]]
-    signals = [tuple(header[c].split(".", 1)) for c in quality]
+    signals = [(header[c].split(".", 1)[0], header[c].split(".", 1)[1]) for c in quality]
     for c, (modality, signal) in zip(quality, signals, strict=True):
         if not modality or not signal:
             raise ValueError(f"{path}: column {header[c]!r}: a quality column is named "
@@ -176,10 +176,10 @@ def _arrays(path, header, columns, episodes, modalities, intentions, cells, labe
                                  f"must be finite, got {signals[q]!r}")
     problem = first_problem(probs[mask], log=False)
     if problem is not None:
-        row = problem.index[0]
+        row = problem.position[0]
         at = f"line {lines[mask][row]}"
         if not problem.row:
-            at += f", column {intentions[problem.index[1]]!r}"
+            at += f", column {intentions[problem.position[1]]!r}"
         raise ValueError(f"{path}: {problem.text(at)}")
     for c, (modality, _) in zip(columns.quality, columns.signals, strict=True):
         if modality not in modalities:

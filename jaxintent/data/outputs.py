@@ -123,10 +123,10 @@ class ClassifierOutputs:
                                  f"distinct names (axis of log_probs), got {list(names)}")
             object.__setattr__(self, field, names)
         if self.quality is not None or self.quality_names:
-            quality, names = check_quality_signals(self.quality, self.quality_names,
-                                                   self.log_probs.shape[:-1], self.mask)
+            quality, signal_names = check_quality_signals(
+                self.quality, self.quality_names, self.log_probs.shape[:-1], self.mask)
             object.__setattr__(self, "quality", quality)
-            object.__setattr__(self, "quality_names", names)
+            object.__setattr__(self, "quality_names", signal_names)
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -237,7 +237,7 @@ def check_arrays(log_probs, mask, labels, *, num_intentions: int | None = None,
     return np.where(mask[..., None], lp, 0).astype(lp.dtype), mask, labels
 
 
-def check_quality_signals(quality, names, shape: tuple[int, int], mask: np.ndarray,
+def check_quality_signals(quality, names, shape: tuple[int, ...], mask: np.ndarray,
                           *, name: str = "ClassifierOutputs"
                           ) -> tuple[np.ndarray, tuple[tuple[str, ...], ...]]:
     """Checks quality signals [..., M, Q] (``shape``: the log-probabilities' [..., M]) and
@@ -355,7 +355,8 @@ def load_outputs(path: str | Path) -> ClassifierOutputs:
     if fields["log_probs"].ndim != 3:
         raise ValueError(f"{path}: key 'log_probs' must be a float array [N, M, K], got "
                          f"shape {fields['log_probs'].shape}")
-    quality, quality_names = None, ()
+    quality: np.ndarray | None = None
+    quality_names: tuple[tuple[str, ...], ...] = ()
     if "quality" in arrays or "quality_names" in arrays:
         quality, quality_names = _quality_fields(path, arrays)
     try:

@@ -89,9 +89,9 @@ def read_distribution_table(path: str | Path, *, log: bool = False,
             values[i, k] = _number(row[name], path, modality, name)
     problem = first_problem(values, log=log)
     if problem is not None:
-        at = f"row {modalities[problem.index[0]]!r}"
+        at = f"row {modalities[problem.position[0]]!r}"
         if not problem.row:
-            at += f", column {intentions[problem.index[1]]!r}"
+            at += f", column {intentions[problem.position[1]]!r}"
         raise ValueError(f"{path}: {problem.text(at)}")
     return modalities, intentions, values
 

@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Mapping, Sequence
+from typing import IO
 
 from jaxintent.distributed._runtime import (
     DEFAULT_TIMEOUT_S,
@@ -106,10 +107,14 @@ def _supervise(children: list[subprocess.Popen], stdout, stderr) -> int:
     Process 0's standard error passes through as it comes (its progress bars redraw a
     line without ending it); every other stream is copied line by line."""
     selector = selectors.DefaultSelector()
+    pipes: dict[int, IO[bytes]] = {}  # by file descriptor
     for rank, child in enumerate(children):
         for stream, is_stdout in ((child.stdout, True), (child.stderr, False)):
+            if stream is None:
+                raise RuntimeError(f"process {rank} was started without output pipes")
             selector.register(stream, selectors.EVENT_READ,
                               _Stream(rank, is_stdout, stdout, stderr))
+            pipes[stream.fileno()] = stream
     failed = None
     while selector.get_map():
         for key, _ in selector.select(timeout=0.5):
@@ -117,7 +122,7 @@ def _supervise(children: list[subprocess.Popen], stdout, stderr) -> int:
             key.data.write(chunk)
             if not chunk:
                 selector.unregister(key.fileobj)
-                key.fileobj.close()
+                pipes.pop(key.fd).close()
         if failed is None:
             failed = next((r for r, c in enumerate(children) if c.poll() not in (None, 0)),
                           None)

@@ -112,8 +112,12 @@ def barrier(name: str) -> None:
     from jax._src import distributed as jax_distributed  # the runtime's own client
 
     _barriers += 1
+    client = jax_distributed.global_state.client
+    if client is None:
+        raise RuntimeError(f"barrier {name!r}: JAX's distributed runtime is not initialised "
+                           "in this process (jaxintent.distributed.initialize first)")
     try:
-        jax_distributed.global_state.client.wait_at_barrier(
+        client.wait_at_barrier(
             f"jaxintent/{_barriers}/{name}", _runtime.barrier_timeout_s * 1000)
     except Exception as e:
         raise RuntimeError(f"process {_runtime.process_id}: not every process reached "

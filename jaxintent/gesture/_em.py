@@ -69,7 +69,8 @@ def em(weights: jax.Array, responsibilities: jax.Array, regularization: float, *
 
     r, history = jax.lax.scan(step, responsibilities.astype(weights.dtype), None,
                               length=iterations)
-    return *m_step(r), r, history
+    log_prior, mean, cov = m_step(r)
+    return log_prior, mean, cov, r, history
 
 
 def fit_em(reaches: Reaches, scenario: Scenario, config, *, key: jax.Array,

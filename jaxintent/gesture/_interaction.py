@@ -355,8 +355,9 @@ def human_primitive(params: MoIPParams, intention: int) -> promp.ProMP:
                        centers=params.centers, width=params.width)
 
 
-def robot_primitive(params: MoIPParams, intention: int) -> promp.ProMP:
-    """The robot part of component ``intention`` (unconditioned) as a ProMP."""
+def robot_primitive(params: MoIPParams, intention: int | jax.Array) -> promp.ProMP:
+    """The robot part of component ``intention`` (an int, or a traced [] int) unconditioned,
+    as a ProMP."""
     w = HUMAN_DOFS * params.centers.shape[0]
     return promp.ProMP(mean=params.mean[intention, w:], cov=params.cov[intention, w:, w:],
                        centers=params.centers, width=params.width)

@@ -50,7 +50,7 @@ def quality(params: MoIPParams, episodes: Episodes, scenario: Scenario, config
       params, episodes, scenario, config: as for :func:`~jaxintent.gesture.predict_episodes`.
 
     Returns:
-      [E, 1]; unavailable rows (as ``predict_episodes``: too short, NaN) hold
+      [E, 1]; unavailable rows (as for ``predict_episodes``, too short or NaN) hold
       ``UNAVAILABLE``.
 
     Raises:

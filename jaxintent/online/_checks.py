@@ -207,7 +207,8 @@ def validate_events(events: Event, num_modalities: int, *, batched: bool = False
     if num_modalities < 1:
         raise ValueError(f"num_modalities: must be ≥ 1, got {num_modalities}")
     if all(_concrete(x) for x in events):
-        _check_values(*(np.asarray(x) for x in events), num_modalities)
+        time, modality, log_probs, available = (np.asarray(x) for x in events)
+        _check_values(time, modality, log_probs, available, num_modalities)
     else:
         run_check(functools.partial(_check_values, num_modalities=num_modalities), *events)
 

@@ -8,6 +8,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxintent.fusion import _pool, check_fuse_shapes, check_fuse_values
 from jaxintent.modality import UNAVAILABLE
@@ -25,11 +26,14 @@ class Event(NamedTuple):
     leading axes on every field.
     """
 
-    time: jax.Array       # [] float32, seconds on the stream's clock
-    modality: jax.Array   # [] int32, index into the M modalities (the state's row
-                          # order: registry order); numpy from Event.of, kept on the host
-    log_probs: jax.Array  # [K] the modality's distribution from its observation prefix
-    available: jax.Array  # [] bool, False: the modality has nothing usable yet
+    # Device or host arrays: a replay builds its event streams in numpy.
+    time: jax.Array | np.ndarray       # [] float32, seconds on the stream's clock
+    modality: jax.Array | np.ndarray   # [] int32, index into the M modalities (the state's
+    #                                    row order: registry order); numpy from Event.of,
+    #                                    kept on the host
+    log_probs: jax.Array | np.ndarray  # [K] the modality's distribution from its
+    #                                    observation prefix
+    available: jax.Array | np.ndarray  # [] bool, False: the modality has nothing usable yet
 
     @classmethod
     def of(cls, time, modality, log_probs, available=True, *,
@@ -98,7 +102,7 @@ def _update(state: State, event: Event) -> State:
     hit = (jnp.arange(state.available.shape[-1]) == event.modality) & event.available
     log_probs = jnp.where(hit[:, None], event.log_probs.astype(state.log_probs.dtype)[None, :],
                           state.log_probs)
-    return State(log_probs, state.available | hit, event.time.astype(state.time.dtype),
+    return State(log_probs, state.available | hit, jnp.asarray(event.time, state.time.dtype),
                  state.updates + jnp.any(hit).astype(state.updates.dtype))
 
 

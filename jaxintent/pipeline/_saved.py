@@ -159,7 +159,9 @@ def load_classifiers(path: str | Path, inputs: dict[str, Any],
     folder = classifiers_folder(path)
     modalities = registry.modalities() if modalities is None else tuple(modalities)
     index = _index(folder)
-    recorded = index.get("inputs") if isinstance(index.get("inputs"), dict) else {}
+    recorded = index.get("inputs")
+    if not isinstance(recorded, dict):
+        recorded = {}
     differ = fingerprint.differences(_of(recorded, modalities), _of(inputs, modalities))
     if differ:
         more = f"\n  ... and {len(differ) - SHOWN} more" if len(differ) > SHOWN else ""
@@ -197,6 +199,7 @@ def trained(config: config_dict.ConfigDict, dataset: Dataset | None, save: Path 
     inputs = training_inputs(config, modalities, data=data, timeline=timeline,
                              dataset=None if data is None else dataset)
     if reuse is None:
+        assert dataset is not None  # checked above
         classifiers = train(dataset, config, key=jax.random.PRNGKey(config.seed),
                             modalities=modalities, progress=progress, timings=timings)
     else:

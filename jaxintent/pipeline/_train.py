@@ -106,20 +106,21 @@ def predict(classifiers: Classifiers, episodes: Episodes, scenario: Scenario,
     log_probs = np.zeros((e, m, k), np.float32)
     mask = np.zeros((e, m), bool)
     signals = np.zeros((e, m, max(map(len, names), default=0)), np.float32)
-    if reuse is not None and quality and reuse[1].quality is None:
+    reused_quality = None if reuse is None else reuse[1].quality
+    if reuse is not None and quality and reused_quality is None:
         raise ValueError("predict: quality=True, but the reused predictions have none")
     for i, modality in enumerate(classifiers.modalities):
         field = modality.episode_field
         if reuse is not None and getattr(episodes, field) is getattr(reuse[0], field):
             log_probs[:, i], mask[:, i] = reuse[1].log_probs[:, i], reuse[1].mask[:, i]
-            if quality:
-                signals[:, i] = reuse[1].quality[:, i]
+            if reused_quality is not None and quality:
+                signals[:, i] = reused_quality[:, i]
             continue
         section = _section(config, modality)
         params = classifiers.params[modality.name]
         lp, available = modality.predict_episodes(params, episodes, scenario, section)
         log_probs[:, i], mask[:, i] = check_predictions(modality, lp, available, e, k)
-        if quality and names[i]:
+        if quality and names[i] and modality.quality is not None:
             q = check_quality(modality, modality.quality(params, episodes, scenario, section), e)
             signals[:, i, :len(names[i])] = np.where(mask[:, i, None], q, 0.0)
     if not quality:

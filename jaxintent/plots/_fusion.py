@@ -55,8 +55,8 @@ def fusion_methods(results_by_condition: Mapping[str, Mapping], *,
                  for w in weights)
     fig = Figure(figsize=(3.0 * len(METRICS) + (1.9 * len(conditions) if scalar else 2.5),
                           4.0), layout="constrained")
-    left, right = fig.subfigures(1, 2, width_ratios=(
-        3.0 * len(METRICS), 1.9 * len(conditions) if scalar else 2.5), wspace=0.02)
+    left, right = fig.subfigures(1, 2, squeeze=False, width_ratios=(
+        3.0 * len(METRICS), 1.9 * len(conditions) if scalar else 2.5), wspace=0.02)[0]
     axes = left.subplots(1, len(METRICS))
     colours = matplotlib.colormaps["tab10"]
     x = np.arange(len(conditions))

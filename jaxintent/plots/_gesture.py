@@ -80,8 +80,8 @@ def _human_panel(ax, params, reaches, scenario, colours) -> None:
             values, vectors = np.linalg.eigh(cov[t, :2, :2])
             angle = np.degrees(np.arctan2(vectors[1, 1], vectors[0, 1]))
             width, height = 4 * np.sqrt(np.maximum(values[::-1], 0))  # 2σ each side
-            ax.add_patch(Ellipse(mean[t, :2], width, height, angle=angle, fill=False,
-                                 color=colour, lw=0.8))
+            ax.add_patch(Ellipse((float(mean[t, 0]), float(mean[t, 1])), width, height,
+                                 angle=angle, fill=False, color=colour, lw=0.8))
         loc = scenario.locations[k]
         ax.plot(loc[0], loc[1], "x", color=colour, ms=8, mew=2)
     ax.plot(*scenario.wrist_rest[:2], "ko", ms=5)
@@ -120,7 +120,7 @@ def _conditioned_panel(ax, params, reaches, scenario, colours, *, intention,
     handovers = (None if reaches.robot is None else np.stack(
         [np.asarray(tool(jnp.asarray(reaches.robot[i][-1], params.mean.dtype)))
          for i in chosen]))
-    ends = np.asarray(ends)
+    end_points = np.asarray(ends)
     colour = colours(intention % 10)  # colour means the intention, in every panel
     tips = []
     for i, q in enumerate(means):
@@ -128,13 +128,13 @@ def _conditioned_panel(ax, params, reaches, scenario, colours, *, intention,
         tips.append(xyz[-1])
         ax.plot(xyz[:, 0], xyz[:, 1], color=colour, lw=1.5,
                 label="conditioned mean paths" if i == 0 else None)
-        ax.plot(ends[i, 0], ends[i, 1], "o", color=colour, mfc="none", ms=9,
+        ax.plot(end_points[i, 0], end_points[i, 1], "o", color=colour, mfc="none", ms=9,
                 label="wrist end points conditioned on" if i == 0 else None)
         if handovers is not None:
             ax.plot(handovers[i, 0], handovers[i, 1], "+", color="k", ms=10, mew=1.5,
                     label="their demonstrations' handover points" if i == 0 else None)
             # The taught offset: from the wrist end point to where the robot hands over.
-            ax.annotate("", handovers[i, :2], ends[i, :2],
+            ax.annotate("", handovers[i, :2], end_points[i, :2],
                         arrowprops={"arrowstyle": "->", "color": "0.4", "lw": 0.8})
     ax.plot(*scenario.robot_base[:2], "ks", ms=8, label="robot base")
     ax.set(title=f"Robot end effector for '{scenario.intention_names[intention]}', "
@@ -143,7 +143,7 @@ def _conditioned_panel(ax, params, reaches, scenario, colours, *, intention,
            xlabel="x (m)", ylabel="y (m)", aspect="equal")
     ax.title.set_fontsize(10)
     ax.legend(fontsize=7, loc="best")
-    return means, covs, _caption(params, intention, ends, np.stack(tips), handovers)
+    return means, covs, _caption(params, intention, end_points, np.stack(tips), handovers)
 
 
 def _caption(params, intention, ends, tips, handovers) -> str:

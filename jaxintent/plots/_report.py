@@ -159,7 +159,7 @@ def reliability_diagrams(panels: Sequence[tuple[str, np.ndarray, float]], labels
       bins draw no bar) against the diagonal of perfect calibration; below, the number
       of episodes in each bin, so that a bar resting on one or two episodes shows as such.
     """
-    labels = jnp.asarray(labels)
+    labels_j = jnp.asarray(labels)
     fig = Figure(figsize=(3.2 * len(panels) + 0.6, 4.9), layout="constrained")
     axes = fig.subplots(2, len(panels), sharex=True, sharey="row", squeeze=False,
                         height_ratios=(3, 1.2))
@@ -167,7 +167,7 @@ def reliability_diagrams(panels: Sequence[tuple[str, np.ndarray, float]], labels
     for p, (name, log_probs, ece) in enumerate(panels):
         top, bottom = axes[0, p], axes[1, p]
         _, acc, count = (np.asarray(a) for a in
-                         metrics.calibration_bins(jnp.asarray(log_probs), labels, num_bins))
+                         metrics.calibration_bins(jnp.asarray(log_probs), labels_j, num_bins))
         keep = count > 0
         top.bar(centers[keep], acc[keep], width=1 / num_bins, edgecolor="k",
                 color="tab:blue", alpha=0.7)
@@ -204,7 +204,7 @@ def risk_coverage(curves: Sequence[tuple[str, np.ndarray, float, int]],
     Returns:
       A figure of one panel, its legend to the right of the curves.
     """
-    labels = jnp.asarray(labels)
+    labels_j = jnp.asarray(labels)
     fig = Figure(figsize=(8.5, 5), layout="constrained")
     ax = fig.subplots()
     colours = matplotlib.colormaps["tab10"]
@@ -212,7 +212,7 @@ def risk_coverage(curves: Sequence[tuple[str, np.ndarray, float, int]],
     others = sum(1 for *_, size in curves if 1 < size < largest)
     singles, grey = 0, 0
     for name, log_probs, aurc, size in curves:
-        cov, risk, _ = metrics.risk_coverage(jnp.asarray(log_probs), labels)
+        cov, risk, _ = metrics.risk_coverage(jnp.asarray(log_probs), labels_j)
         cov, risk = np.asarray(cov), np.asarray(risk)
         if size == largest:
             ax.plot(cov, risk, color="k", lw=2.6, zorder=4, label=f"{name} (AURC {aurc:.3f})")

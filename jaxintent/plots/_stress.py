@@ -25,8 +25,8 @@ def gate_risk_coverage(curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
     ax = fig.subplots()
     for measure, (coverage, risk) in curves.items():
         ax.plot(np.asarray(coverage), np.asarray(risk), marker="o", ms=3, label=measure)
-    for label, coverage, risk, marker in points:
-        ax.scatter([coverage], [risk], color="k", marker=marker, zorder=3, label=label)
+    for label, at_coverage, at_risk, marker in points:
+        ax.scatter([at_coverage], [at_risk], color="k", marker=marker, zorder=3, label=label)
     ax.set_xlabel("coverage (episodes acted on)")
     ax.set_ylabel("wrong handovers per handover")
     ax.set_title("Gated handovers: risk against coverage")

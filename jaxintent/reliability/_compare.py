@@ -80,12 +80,15 @@ def _named_weights(weights: np.ndarray, test: ClassifierOutputs, per_episode: bo
     if not per_episode:
         return {"weights": {m: float(w) for m, w in zip(test.modalities, weights,
                                                          strict=True)}}
+    quality = test.quality
+    if quality is None:  # per-episode weights come from quality signals
+        raise ValueError("per-episode weights need the test outputs' quality signals")
     return {
         "weights": {m: [float(w) if ok else None
                         for w, ok in zip(weights[:, i], test.mask[:, i], strict=True)]
                     for i, m in enumerate(test.modalities)},
         "quality": {m: {name: [float(v) if ok else None
-                               for v, ok in zip(test.quality[:, i, c], test.mask[:, i],
+                               for v, ok in zip(quality[:, i, c], test.mask[:, i],
                                                 strict=True)]
                         for c, name in enumerate(test.quality_names[i])}
                     for i, m in enumerate(test.modalities)}}
@@ -94,7 +97,8 @@ def _named_weights(weights: np.ndarray, test: ClassifierOutputs, per_episode: bo
 def _scores(fused, labels) -> dict[str, Any]:
     """One method's test scores: :data:`METRICS` and the per-example NLL and correctness
     that paired comparisons read."""
-    scores = {name: float(getattr(metrics, name)(fused, labels)) for name in METRICS}
+    scores: dict[str, Any] = {name: float(getattr(metrics, name)(fused, labels))
+                              for name in METRICS}
     scores["per_example"] = {"nll": metrics.nll_per_example(fused, labels).tolist(),
                              "correct": metrics.correct(fused, labels).astype(int).tolist()}
     return scores

@@ -11,6 +11,7 @@ is a generalised linear function of standardised quality signals, fitted with th
 from __future__ import annotations
 
 import functools
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -134,8 +135,8 @@ def fit_context(log_probs, mask, labels, quality, config: config_dict.ConfigDict
     if slope_prior_scale is None:
         slope_prior_scale = _select(prepared, config).chosen
         if slope_prior_scale is None:
-            return ContextPoolParams.iop(*prepared[4:])
-    return _fit_prepared(*prepared, config, slope_prior_scale)
+            return ContextPoolParams.iop(prepared.center, prepared.scale)
+    return _fit_prepared(prepared, config, slope_prior_scale)
 
 
 def select_slope_prior(log_probs, mask, labels, quality, config: config_dict.ConfigDict
@@ -149,14 +150,14 @@ def select_slope_prior(log_probs, mask, labels, quality, config: config_dict.Con
     return _select(_prepare(log_probs, mask, labels, quality, config), config)
 
 
-def _select(prepared, config) -> Selection:
+def _select(prepared: _Prepared, config) -> Selection:
     """:func:`select_slope_prior` on checked arrays (``_prepare``'s)."""
     candidates = _select_lib.check_candidates(config.context_slope_prior_scales,
                                               "context_slope_prior_scales")
     lp, mask, labels, quality = prepared[:4]
     labels_j = jnp.asarray(labels)
     held_out = _select_lib.held_out(
-        lambda slope_prior, weights: _fit_prepared(*prepared, config, slope_prior, weights),
+        lambda slope_prior, weights: _fit_prepared(prepared, config, slope_prior, weights),
         lambda params: metrics.nll_per_example(fuse_context(params, lp, quality, mask),
                                                labels_j),
         candidates, len(labels), config.folds)
@@ -165,19 +166,29 @@ def _select(prepared, config) -> Selection:
                               np.asarray(iop))
 
 
-def _prepare(log_probs, mask, labels, quality, config):
-    """Checked arrays and the standardisation: ``(lp, mask, labels, quality, center,
-    scale)``."""
+class _Prepared(NamedTuple):
+    """Checked calibration arrays and the quality signals' standardisation."""
+
+    lp: np.ndarray
+    mask: np.ndarray
+    labels: np.ndarray
+    quality: np.ndarray
+    center: np.ndarray
+    scale: np.ndarray
+
+
+def _prepare(log_probs, mask, labels, quality, config) -> _Prepared:
+    """Checked arrays and the standardisation."""
     _check_config(config)
     lp, mask, labels = _check_calibration(log_probs, mask, labels, "fit_context",
                                           every_intention=False)
     quality = _check_quality(quality, lp.shape, "fit_context")
     center, scale = _standardisation(quality, mask)
-    return lp, mask, labels, quality, center, scale
+    return _Prepared(lp, mask, labels, quality, center, scale)
 
 
-def _fit_prepared(lp, mask, labels, quality, center, scale, config, slope_prior,
-                  example_weights=None):
+def _fit_prepared(prepared: _Prepared, config, slope_prior, example_weights=None):
+    lp, mask, labels, quality, center, scale = prepared
     if not slope_prior > 0:
         raise ValueError(f"reliability config: context_slope_prior_scales must be > 0, got "
                          f"{slope_prior}")
@@ -244,7 +255,7 @@ def _standardisation(quality: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray,
     center = q.sum(axis=0) / count
     spread = np.where(available, quality - center, 0.0)
     std = np.sqrt(np.sum(spread**2, axis=0) / count)
-    seen = np.broadcast_to(mask.any(axis=0)[:, None], std.shape)
+    seen = np.broadcast_to(np.asarray(mask.any(axis=0))[:, None], std.shape)
     center = np.where(seen, center, 0.0)
     scale = np.where(seen & (std >= 1e-6), std, 1.0)
     return center.astype(np.float32), scale.astype(np.float32)
@@ -261,8 +272,9 @@ def _fit_model(outputs: ClassifierOutputs, *, config, key):
     prepared = _prepare(outputs.log_probs, outputs.mask, outputs.labels, outputs.quality,
                         config)
     selection = _select(prepared, config)
-    params = (ContextPoolParams.iop(*prepared[4:]) if selection.chosen is None
-              else _fit_prepared(*prepared, config, selection.chosen))
+    params = (ContextPoolParams.iop(prepared.center, prepared.scale)
+              if selection.chosen is None
+              else _fit_prepared(prepared, config, selection.chosen))
     lp, mask, labels, quality = prepared[:4]
     nll = float(metrics.nll(fuse_context(params, lp, quality, mask), jnp.asarray(labels)))
     return params, selection._replace(calibration_nll=nll).to_json()

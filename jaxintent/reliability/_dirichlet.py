@@ -131,8 +131,8 @@ def _prepare(log_probs, mask, labels, config):
     _check_config(config)
     lp, mask, labels = _check_calibration(log_probs, mask, labels, "fit_dirichlet",
                                           every_intention=True)
-    counts = np.zeros((lp.shape[1], lp.shape[-1]), int)
-    np.add.at(counts, (slice(None), labels), mask.T)
+    # [M, K] available rows per modality and true intention
+    counts = mask.T.astype(np.int64) @ np.eye(lp.shape[-1], dtype=np.int64)[labels]
     partial = (counts == 0).any(axis=1) & counts.any(axis=1)
     if partial.any():
         m, y = np.argwhere((counts == 0) & partial[:, None])[0]

@@ -94,7 +94,8 @@ def choose(parameter: str, candidates: Sequence[float], held_out: np.ndarray,
     rows = held_out[:, fold_of(n, f), np.arange(n)]  # [C, N]: each example where held out
     scores = {IOP: float(np.mean(iop_nll))}
     scores |= {_label(s): float(m) for s, m in zip(candidates, rows.mean(axis=1), strict=True)}
-    best = min(scores, key=scores.get)  # the first of equal scores: the IOP, then tighter
+    # the first of equal scores: the IOP, then tighter
+    best = min(scores, key=lambda label: scores[label])
     chosen = None if best == IOP else float(candidates[list(scores).index(best) - 1])
     return Selection(parameter, chosen, scores, f)
 

@@ -26,7 +26,7 @@ def table(value, names: list[list[str]], entry: str) -> np.ndarray:
     """
     if not names:
         try:
-            return np.float64(value)
+            return np.asarray(np.float64(value))
         except (TypeError, ValueError):
             raise ValueError(f"{entry}: expected a number, got {value!r}") from None
     if not isinstance(value, dict) or set(value) != set(names[0]):

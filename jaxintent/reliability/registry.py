@@ -159,7 +159,7 @@ def save(fusion: Fusion, path: str | Path, *, record: dict | None = None) -> Pat
         raise ValueError("save: the fusion has no names (modalities, intentions) to write "
                          "its parameters by")
     named = fusion.to_dict()  # first: it checks the names against the parameters
-    body = {"method": fusion.name, "modalities": list(names.modalities),
+    body: dict[str, Any] = {"method": fusion.name, "modalities": list(names.modalities),
             "intentions": list(names.intentions)}
     if fusion.model.needs_quality:
         body["quality"] = {m: list(row) for m, row in zip(names.modalities, names.quality,
@@ -176,8 +176,14 @@ def save(fusion: Fusion, path: str | Path, *, record: dict | None = None) -> Pat
 def load(path: str | Path, names: OutputNames | None = None) -> Fusion:
     """Reads a parameter file of :func:`save` (``jaxintent reliability fit``).
 
-    >>> fusion = load("runs/x/mixed-calibration-weighted.json")   # doctest: +SKIP
-    >>> fused = fusion.fuse(log_probs, mask)                       # doctest: +SKIP
+    >>> import tempfile
+    >>> import jax.numpy as jnp
+    >>> names = OutputNames(("speech", "gesture"), ("cup", "plate"))
+    >>> path = save(weighted([1.0, 0.0], names=names), Path(tempfile.mkdtemp()) / "w.json")
+    >>> fusion = load(path)
+    >>> lp = jnp.log(jnp.array([[0.6, 0.4], [0.1, 0.9]]))    # [M=2, K=2]
+    >>> jnp.exp(fusion.fuse(lp)).round(3)                    # the second still ignored
+    Array([0.6, 0.4], dtype=float32)
 
     Args:
       path: the JSON file.
@@ -218,7 +224,7 @@ def _names_in_file(path: Path, record: dict, model: FusionModel) -> OutputNames:
             raise ValueError(f"{path}: \"{field}\" must be a non-empty list of distinct names, "
                              f"got {value!r}")
         found[field] = tuple(str(v) for v in value)
-    quality = ()
+    quality: tuple[tuple[str, ...], ...] = ()
     if model.needs_quality:
         entry = record.get("quality")
         if not isinstance(entry, dict) or set(entry) != set(found["modalities"]):

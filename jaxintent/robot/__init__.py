@@ -6,7 +6,7 @@ gesture model's interaction primitive conditioned on the person's wrist
 (:mod:`~jaxintent.robot.episode`), simulated in one scene (:mod:`~jaxintent.robot.scene`)
 by MuJoCo C or MJX (:mod:`~jaxintent.robot.backends`). The stress test
 (:mod:`jaxintent.apps.stress`, an application) runs many such episodes drawn from the kitchen
-world; the arm's kinematics live in :mod:`jaxintent.arm`.
+world; the arm's kinematics live in :mod:`jaxintent.arm`. One batch of handovers::
 
     scene = robot.build_scene(scenario)
     controller = robot.make_controller(scene, moip, robot.default_config(),

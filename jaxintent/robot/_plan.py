@@ -48,7 +48,7 @@ class HandoverPlan(NamedTuple):
 
 
 def plan_handover(controller: Controller, intention: jax.Array, end_point: jax.Array,
-                  hand: jax.Array, observed: jax.Array = True, *,
+                  hand: jax.Array, observed: jax.Array | bool = True, *,
                   ik_iterations: int = 150) -> HandoverPlan:
     """The reference of one handover episode.
 

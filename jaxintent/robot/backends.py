@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import functools
 import os
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -221,7 +221,7 @@ class MjxBackend:
         self._model = _nonempty(distributed.put(model, replicated))
         self._data = _nonempty(distributed.put(mjx.make_data(model, device=local,
                                                              impl="jax"), replicated))
-        self._compiled = {}
+        self._compiled: dict[Any, Any] = {}
 
     def close(self):
         """Drops the compiled simulations (their device buffers go with them)."""

@@ -164,8 +164,8 @@ def risk_at(confidence, wrong, threshold) -> tuple[float, float]:
       threshold: [] the gate's threshold (inf: never act).
 
     Returns:
-      (risk, coverage): (1/n) Σ_i 1[i acts and is wrong] and (1/n) Σ_i 1[i acts], where i
-      acts on its first observation whose confidence is ≥ threshold.
+      ``(risk, coverage)``: (1/n) Σ_i 1[i acts and is wrong] and (1/n) Σ_i 1[i acts],
+      where i acts on its first observation whose confidence is ≥ threshold.
     """
     confidence, wrong = _episodes(confidence, wrong)
     threshold = float(threshold)

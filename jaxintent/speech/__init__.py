@@ -3,7 +3,7 @@
 As in the original system (Honk, PyTorch), a CNN after Sainath & Parada is trained on
 isolated one-second keywords and applied to whole command sentences with a sliding
 window; the best window per keyword, renormalised over intentions, is the modality's
-distribution.
+distribution::
 
     model = speech.fit(dataset.keywords, scenario, config.speech, key=jax.random.key(0))
     log_p = speech.predict_log_proba(model, waveform)       # [K]

@@ -101,7 +101,7 @@ def mfcc(waveform: jnp.ndarray, sample_rate: int = SAMPLE_RATE, *, warp=None) ->
         already in [-1, 1] (as ``librosa.load`` returns them).
       sample_rate: must be 16000 (the filterbank and frame sizes are Honk's for 16 kHz).
       warp: ``None`` for Honk's filterbank, or a (traced) frequency-warp factor for
-        training-time vocal-tract length perturbation (:func:`warped_filterbank`).
+        training-time vocal-tract length perturbation (``_mfcc.warped_filterbank``).
 
     Returns:
       [1 + T // 160, 40] float32 coefficients (101 frames for one second).

@@ -107,8 +107,8 @@ def quality(model: SpeechModel, episodes: Episodes, scenario: Scenario,
         (uses ``window_hop_ms`` and ``pool_temperature``).
 
     Returns:
-      [E, 2] float32; an unusable sentence (empty, not mono, non-finite: unavailable to
-      ``predict_episodes``) has a row of ``UNAVAILABLE``.
+      [E, 2] float32; an unusable sentence (empty, not mono or non-finite, which
+      ``predict_episodes`` marks unavailable) has a row of ``UNAVAILABLE``.
     """
     _check_intentions(model, scenario)
     hop = samples(config.window_hop_ms)

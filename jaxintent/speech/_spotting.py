@@ -255,7 +255,8 @@ def _bucketed(windows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _label_log_probs(model: nn.Module, variables, windows):
     """[W, 2 + K] ``log p(label | window)`` of [W, CLIP] windows: silence, unknown, then
     the keywords."""
-    return jax.nn.log_softmax(model.apply(variables, jax.vmap(mfcc)(windows), train=False))
+    logits = model.apply(variables, jax.vmap(mfcc)(windows), train=False)
+    return jax.nn.log_softmax(jnp.asarray(logits))  # apply without mutable: the logits
 
 
 def _keyword_log_probs(model: nn.Module, variables, windows):

@@ -126,8 +126,8 @@ def _variables(params, batch_stats) -> dict:
     return {"params": params, **({"batch_stats": batch_stats} if batch_stats else {})}
 
 
-def split_by_speaker(speakers: Sequence[str], fractions: Sequence[float] = (0.8, 0.1, 0.1),
-                     ) -> np.ndarray:
+def split_by_speaker(speakers: Sequence[str] | np.ndarray,
+                     fractions: Sequence[float] = (0.8, 0.1, 0.1)) -> np.ndarray:
     """Assigns each example to train (0), dev (1) or test (2) by its speaker.
 
     Speakers are ordered by the SHA-1 of their id; the first ``fractions[0]`` of them
@@ -258,10 +258,14 @@ def _training_data(audio, noise, unknown: np.ndarray, config):
     Returns:
       ``((audio [N, T], noise [B, L], context [C]), Augmentation)``.
     """
+    context_shift = tuple(config.context_shift_ms)
+    if len(context_shift) != 2:
+        raise ValueError(f"speech.context_shift_ms: expected (shortest, longest) in ms, got "
+                         f"{context_shift}")
     augmentation = Augmentation(
         samples(config.time_shift_ms), float(config.noise_prob), float(config.noise_max_gain),
         float(config.context_prob) if len(unknown) else 0.0,
-        tuple(samples(ms) for ms in config.context_shift_ms),
+        (samples(context_shift[0]), samples(context_shift[1])),
         _check_warp(config.vtlp_warp))
     context = jnp.asarray(unknown if len(unknown) else np.zeros(1, np.int64))
     return (jnp.asarray(audio), jnp.asarray(noise), context), augmentation

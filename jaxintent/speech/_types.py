@@ -27,7 +27,7 @@ class TrainingRecord(NamedTuple):
     dev_accuracy: tuple[float, ...]   # [epochs] accuracy on dev speakers (all labels)
     best_epoch: int                   # epoch whose parameters were kept (0-based)
     test_accuracy: float              # isolated words of test speakers, best parameters
-    speakers: tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]  # train/dev/test
+    speakers: tuple[tuple[str, ...], ...]  # the train, dev and test speakers
     # Windows cut from the test speakers' sentences (keywords amid carrier words and the
     # carrier words alone); None when the clips hold none.
     sentence_window_test_accuracy: float | None = None

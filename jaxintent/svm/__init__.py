@@ -34,12 +34,12 @@ differentiable. Features are standardised with the training data's mean and stan
 deviation, stored in the parameters.
 
 References:
-  C.-C. Chang, C.-J. Lin (2011). LIBSVM: a library for support vector machines. ACM TIST.
-  H.-T. Lin, C.-J. Lin, R. C. Weng (2007). A note on Platt's probabilistic outputs for
+  * C.-C. Chang, C.-J. Lin (2011). LIBSVM: a library for support vector machines. ACM TIST.
+  * H.-T. Lin, C.-J. Lin, R. C. Weng (2007). A note on Platt's probabilistic outputs for
     support vector machines. Machine Learning 68.
-  T.-F. Wu, C.-J. Lin, R. C. Weng (2004). Probability estimates for multi-class
+  * T.-F. Wu, C.-J. Lin, R. C. Weng (2004). Probability estimates for multi-class
     classification by pairwise coupling. JMLR 5.
-  O. Chapelle (2007). Training a support vector machine in the primal. Neural Comput. 19.
+  * O. Chapelle (2007). Training a support vector machine in the primal. Neural Comput. 19.
 """
 
 from jaxintent.svm._predict import (
@@ -57,6 +57,3 @@ from jaxintent.svm._train import fit
 
 __all__ = ["MIN_PAIRWISE_PROBABILITY", "SVMParams", "couple", "decision_function", "fit",
            "fit_hyperplane", "fit_platt", "pairwise_matrix", "predict", "predict_log_proba"]
-
-# fit is defined in _train; listed here so that doctest.testmod(svm) runs its example.
-__test__ = {"fit": fit}

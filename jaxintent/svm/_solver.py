@@ -8,7 +8,7 @@ import numpy as np
 
 
 def fit_hyperplane(x1: jax.Array, y: jax.Array, weight: jax.Array, C, *, tol: float = 1e-3,
-                   max_iter: int = 100) -> jax.Array:
+                   max_iter: int = 100) -> tuple[jax.Array, jax.Array]:
     """Binary linear C-SVM with unregularised intercept, for one problem (vmap for more).
 
     Minimises ``1/2 |w|^2 + C sum_i weight_i max(0, 1 - y_i (w.x_i + b))`` by Newton's
@@ -42,10 +42,10 @@ def fit_hyperplane(x1: jax.Array, y: jax.Array, weight: jax.Array, C, *, tol: fl
     # (Slices and a 0/1 matrix, not gathers and scatters, which are slow on CPU.)
     outer = jnp.concatenate([x1[:, i:i + 1] * x1[:, i:] for i in range(dim)], axis=-1)
     upper = np.triu_indices(dim)
-    unpack = np.zeros((upper[0].size, dim, dim), np.float32)  # triangle -> symmetric matrix
-    unpack[np.arange(upper[0].size), upper[0], upper[1]] = 1.0
-    unpack[np.arange(upper[0].size), upper[1], upper[0]] = 1.0
-    unpack = jnp.asarray(unpack.reshape(-1, dim * dim), x1.dtype)
+    symmetric = np.zeros((upper[0].size, dim, dim), np.float32)  # triangle -> matrix
+    symmetric[np.arange(upper[0].size), upper[0], upper[1]] = 1.0
+    symmetric[np.arange(upper[0].size), upper[1], upper[0]] = 1.0
+    unpack = jnp.asarray(symmetric.reshape(-1, dim * dim), x1.dtype)
 
     def body(state):
         theta, tau, it, _ = state
@@ -78,7 +78,8 @@ def fit_hyperplane(x1: jax.Array, y: jax.Array, weight: jax.Array, C, *, tol: fl
         _, _, it, done = state
         return ~done & (it < max_iter)
 
-    init = (jnp.zeros(dim, x1.dtype), jnp.asarray(1.0, x1.dtype), jnp.asarray(0), False)
+    init = (jnp.zeros(dim, x1.dtype), jnp.asarray(1.0, x1.dtype), jnp.asarray(0),
+            jnp.asarray(False))
     theta, _, _, converged = jax.lax.while_loop(cond, body, init)
     return theta, converged
 

@@ -24,6 +24,7 @@ def fit(X, y, *, key: jax.Array, C: float = 1.0, num_classes: int | None = None,
     values. Warns (``RuntimeWarning``) if a binary problem has not converged.
 
     >>> import jax, numpy as np
+    >>> from jaxintent.svm import predict
     >>> x = np.r_[np.zeros((6, 1)), np.ones((6, 1)), 2 * np.ones((6, 1))]
     >>> x = x + 0.1 * np.random.default_rng(0).normal(size=x.shape)
     >>> params = fit(x, np.repeat([0, 1, 2], 6), key=jax.random.key(0))

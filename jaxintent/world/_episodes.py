@@ -44,10 +44,10 @@ def generate_episodes(scenario: Scenario, world: config_dict.ConfigDict, labels:
         episodes do not depend on it.
 
     Returns:
-      The episodes; on the human timeline with their ``clock``: gaze recorded from
-      ``world.timing.lead_in`` before the reach's onset to the episode's end, the sentence
-      placed so that its keyword begins when :func:`jaxintent.world.timeline.draw_events`
-      says.
+      The episodes; on the human timeline with their ``clock``, gaze recorded from
+      ``world.timing.lead_in`` before the reach's onset to the episode's end and the
+      sentence placed so that its keyword begins when
+      :func:`jaxintent.world.timeline.draw_events` says.
     """
     from jaxintent.world import gaze, placements, reaching, speech
 

@@ -169,7 +169,9 @@ def _unload(lib: ctypes.CDLL) -> None:
     """Unloads the library so that the next utterance starts from fresh static state."""
     handle = lib._handle
     del lib
-    (_ctypes.dlclose if hasattr(_ctypes, "dlclose") else _ctypes.FreeLibrary)(handle)
+    # dlclose on POSIX, FreeLibrary on Windows: _ctypes has the one of its platform
+    close = getattr(_ctypes, "dlclose" if hasattr(_ctypes, "dlclose") else "FreeLibrary")
+    close(handle)
     if os.name == "posix":
         try:
             still = ctypes.CDLL(espeakng_loader.get_library_path(),

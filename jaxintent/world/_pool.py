@@ -32,7 +32,7 @@ import sys
 import threading
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import Future
-from typing import TypeVar
+from typing import IO, TypeVar
 
 from jaxintent.world import _espeak
 from jaxintent.world._espeak import Utterance, utter
@@ -61,7 +61,7 @@ class Inline:
     parallel = False
 
     def submit(self, utterance: Utterance) -> Future:
-        future = Future()
+        future: Future = Future()
         future.set_result(utter(utterance))
         return future
 
@@ -108,7 +108,7 @@ class Workers:
 
     def submit(self, utterance: Utterance) -> Future:
         """An urgent utterance: its future's result is ``utter(utterance)``."""
-        future = Future()
+        future: Future = Future()
         self._put(future, [tuple(utterance)], urgent=True, single=True)
         return future
 
@@ -116,7 +116,7 @@ class Workers:
         """Background utterances, all queued now; their results in order when iterated."""
         futures = []
         for start in range(0, len(utterances), chunksize):
-            future = Future()
+            future: Future = Future()
             self._put(future, [tuple(u) for u in utterances[start:start + chunksize]])
             futures.append(future)
         return _in_order(futures)
@@ -147,7 +147,7 @@ class Workers:
             if kill:
                 p.kill()
             with contextlib.suppress(OSError):
-                p.stdin.close()
+                _pipes(p)[0].close()
         for p in self._procs:
             try:
                 p.wait(timeout=10)
@@ -159,7 +159,7 @@ class Workers:
                 t.join(timeout=10)
         for p in self._procs:
             with contextlib.suppress(OSError):
-                p.stdout.close()
+                _pipes(p)[1].close()
 
     def _put(self, future: Future, job: list, *, urgent: bool = False,
              single: bool = False) -> None:
@@ -183,6 +183,7 @@ class Workers:
                 self._cond.wait()
 
     def _feed(self, proc: subprocess.Popen) -> None:
+        stdin, stdout = _pipes(proc)
         while True:
             item, background = self._take()
             if item is None:
@@ -192,9 +193,9 @@ class Workers:
                 if not future.set_running_or_notify_cancel():
                     continue
                 try:
-                    pickle.dump(job, proc.stdin, pickle.HIGHEST_PROTOCOL)
-                    proc.stdin.flush()
-                    ok, value = pickle.load(proc.stdout)
+                    pickle.dump(job, stdin, pickle.HIGHEST_PROTOCOL)
+                    stdin.flush()
+                    ok, value = pickle.load(stdout)
                 except (OSError, EOFError, pickle.UnpicklingError, ValueError) as error:
                     self._fail(future, f"a synthesis worker stopped ({error!r}, exit status "
                                        f"{proc.poll()})")
@@ -222,6 +223,13 @@ class Workers:
         for f, _, _ in queued:
             if f.set_running_or_notify_cancel():
                 f.set_exception(error)
+
+
+def _pipes(proc: subprocess.Popen) -> tuple[IO[bytes], IO[bytes]]:
+    """A worker's standard input and output (both opened as pipes by ``Workers``)."""
+    if proc.stdin is None or proc.stdout is None:
+        raise RuntimeError(f"synthesis worker {proc.pid} was started without pipes")
+    return proc.stdin, proc.stdout
 
 
 def _in_order(futures: Iterable[Future]) -> Iterator:

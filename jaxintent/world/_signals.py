@@ -9,6 +9,8 @@ draws from ``rng`` (:func:`_prosody`, :func:`_noise_draws`) and the pure rest
 
 from __future__ import annotations
 
+from concurrent.futures import Future
+
 import numpy as np
 
 from jaxintent.data.types import SAMPLE_RATE
@@ -127,7 +129,8 @@ def _babble(n: int, config, rng, synth) -> np.ndarray:
         stream = [np.zeros(rng.integers(SAMPLE_RATE))]
         filled = len(stream[0])
         while filled < n:
-            ahead, guess = [], filled
+            ahead: list[tuple[dict, Future, int]] = []  # (rng state, its speech, pause)
+            guess = filled
             while not ahead or (synth.parallel and guess < n):
                 state = rng.bit_generator.state
                 v = _Voice(speaker="babble",

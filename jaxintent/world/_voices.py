@@ -12,7 +12,7 @@ variant.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from ml_collections import config_dict
@@ -83,7 +83,7 @@ def speaker_voices(config: config_dict.ConfigDict, split: str | None = None,
             raise ValueError(f"speaker_voices: partition names {unknown}, which are not "
                              f"speakers of the config's held-out pool ({sorted(pool)})")
         return {speaker: pool[speaker] for speaker in getattr(partition, split)}
-    out = {}
+    out: dict[str, Any] = {}
     for prefix, field, count in (("f", "female_voices", config.female_speakers),
                                  ("m", "male_voices", config.male_speakers)):
         out.update((f"{prefix}{i:02d}", config[field][i]) for i in range(count))

@@ -129,7 +129,8 @@ class WorldCache:
 
     def stats(self) -> Stats:
         """How many entries of which parts, and their size on disk."""
-        entries, size, parts = 0, 0, {}
+        entries, size = 0, 0
+        parts: dict[str, int] = {}
         for entry in sorted(self.folder.glob("*/" + ENTRY)) if self.folder.is_dir() else ():
             entries += 1
             size += sum(f.stat().st_size for f in entry.parent.rglob("*") if f.is_file())

@@ -20,7 +20,7 @@ shipped config was checked to be deterministic this way (``tests/world``).
 Parallel synthesis: the generators take ``workers`` (``None``: ``$JAXINTENT_WORKERS``, else
 the number of CPUs; 1: all in this process) and give the same bytes for any number. They
 draw every utterance's parameters from ``rng`` in the serial order and let worker
-processes speak them (:mod:`jaxintent.world._pool`); where a draw depends on a waveform
+processes speak them (``jaxintent.world._pool``); where a draw depends on a waveform
 (a sentence's noise floor is as long as the sentence; a babble talker speaks until its
 stream is full), the draws after it wait for that waveform, so those sentences are spoken
 one after the other while the isolated words are spoken beside them.
@@ -248,7 +248,8 @@ def synthesize_keywords(scenario: Scenario, config: config_dict.ConfigDict,
         # The words' draws do not wait for their waveforms, the sentences' do: the words
         # are spoken in the background, their noise floors made from saved draws at the end.
         said = synth.map(utterances, chunksize=2)
-        floor_snr = rng.uniform(*config.keyword_snr_db, size=len(utterances))
+        low, high = config.keyword_snr_db
+        floor_snr = rng.uniform(low, high, size=len(utterances))
         floors = []
         for _ in utterances:
             kind = ("white", "pink", "hum")[rng.integers(3)]
@@ -415,7 +416,8 @@ def synthesize_commands(scenario: Scenario, config: config_dict.ConfigDict,
             if finish is not None:
                 finish()
             speech, spans, tokens = _words_of(said, text)
-            pad = (rng.uniform(*config.sentence_pad_s, size=2) * SAMPLE_RATE).astype(int)
+            shortest, longest = config.sentence_pad_s
+            pad = (rng.uniform(shortest, longest, size=2) * SAMPLE_RATE).astype(int)
             kind = config.noise_kinds[rng.integers(len(config.noise_kinds))] \
                 if config.noise_kinds else "white"
             level = _rms_db(speech) - rng.uniform(*config.sentence_snr_db)

@@ -296,11 +296,3 @@ def test_a_bad_csv_is_reported_at_its_line_and_column(tmp_path, text, message):
     with pytest.raises(ValueError) as e:
         load_outputs(path)
     assert str(e.value) == f"{path}: {message}"
-
-
-def test_the_module_examples_run():
-    import doctest
-
-    from jaxintent.data import outputs as module
-
-    assert doctest.testmod(module).failed == 0

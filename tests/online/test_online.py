@@ -1,7 +1,6 @@
 """Streaming fusion against the batch pool: a replayed stream ends where ``fuse`` of its final
 per-modality beliefs is, and every step in between is ``fuse`` of the beliefs so far."""
 
-import doctest
 import re
 
 import jax
@@ -11,7 +10,6 @@ import pytest
 
 import jaxintent as ji
 from jaxintent import online
-from jaxintent.online import _replay, _state
 from tests.helpers import assert_close, count_traces
 
 M, K = 4, 9
@@ -341,11 +339,6 @@ def test_bad_grids_are_named():
         online.events_from_grid(times, nan, ok)
     ok[0, 1, 2] = False  # an unavailable prediction may hold anything: it is never read
     assert (online.events_from_grid(times, nan, ok).log_probs[0] == ji.UNAVAILABLE).any()
-
-
-@pytest.mark.parametrize("module", [online, _state, _replay])
-def test_doctests(module):
-    assert doctest.testmod(module).failed == 0
 
 
 # --- the API fails loudly: indices in range, names resolved, values in checking mode --

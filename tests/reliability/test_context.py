@@ -7,7 +7,6 @@ Synthetic data where the Bayes-optimal fusion is known: modality m's classifier 
 posterior. Modality 0's w* follows its SNR; modality 1 is honest (w* = 1).
 """
 
-import doctest
 import json
 
 import jax
@@ -159,10 +158,6 @@ def test_the_fits_gradients_match_central_differences():
                 minus = objective(theta | {field: value - step})
                 numeric[i] = (plus - minus) / (2 * eps)
             assert_close(grad[field], numeric, rtol=1e-6, atol=1e-9, err_msg=field)
-
-
-def test_context_weights_doctest():
-    assert doctest.testmod(_context).failed == 0
 
 
 # --- fits -------------------------------------------------------------------------------

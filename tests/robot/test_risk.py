@@ -1,6 +1,5 @@
 """Learn-then-Test gate thresholds: a brute-force reference, the guarantee, edge cases."""
 
-import doctest
 import math
 
 import jax
@@ -282,7 +281,3 @@ def test_labels_of_the_test_set_never_change_the_threshold():
         np.testing.assert_array_equal(array, copy)      # nor writes to its arguments
     # Whereas relabelling the calibration episodes does move it: the check can fail.
     assert risk_controlling_threshold(calibration[0], ~calibration[1], 0.05) != before
-
-
-def test_docstring_examples():
-    assert doctest.testmod(risk_lib).failed == 0

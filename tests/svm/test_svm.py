@@ -1,6 +1,5 @@
 """jaxintent.svm against libsvm (scikit-learn's SVC), a float64 optimiser and its own algebra."""
 
-import doctest
 
 import jax
 import jax.numpy as jnp
@@ -245,7 +244,3 @@ def test_unconverged_fit_warns(blob_problem):
     x, y, *_ = blob_problem
     with pytest.warns(RuntimeWarning, match="did not converge to tol=0.001 in max_iter=3"):
         svm.fit(x, y, key=jax.random.key(0), max_iter=3)
-
-
-def test_docstring_example():
-    assert doctest.testmod(svm).failed == 0

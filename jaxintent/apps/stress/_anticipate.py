@@ -208,7 +208,7 @@ def anticipate(config: config_dict.ConfigDict, pools: dict[str, ObservationPool]
     """
     s = config.stress
     deployed = next(st for st in settings if st.kind == "deployed")
-    tau_end = float(deployed.threshold)
+    _, tau_end = _gate(deployed)
     candidates, chosen = _choose(config, pools["calibration"], drawn["calibration"],
                                  deployed, fusion)
     test = _test(config, pools["test"], drawn["test"], deployed, intentions, handovers,
@@ -273,18 +273,26 @@ def _usable(kind: str, candidates, tau_end: float) -> list[float]:
     return [float(t) for t in candidates if kind == "fixed" or t >= tau_end]
 
 
+def _gate(deployed: Setting) -> tuple[str, float]:
+    """The deployed gate's confidence measure and threshold (only the ungated setting has
+    neither)."""
+    if deployed.measure is None or deployed.threshold is None:
+        raise ValueError(f"the {deployed.kind!r} gate setting has no measure and threshold")
+    return deployed.measure, float(deployed.threshold)
+
+
 def _choose(config, pool, draws: Draws, deployed: Setting, fusion):
     """The threshold candidates and each schedule's τ₀, from the calibration episodes."""
     s, g = config.stress, config.gate
     stream = stream_draws(pool, draws)
     fused = online.replay_grid(stream.times, stream.log_probs, stream.mask, fusion=fusion)
-    confidence = np.asarray(metrics.confidence(jnp.asarray(fused), deployed.measure))
-    base = _baseline(fuse_observations(draws.outputs, config, fusion),
-                     float(deployed.threshold), deployed.measure)
+    measure, threshold = _gate(deployed)
+    confidence = np.asarray(metrics.confidence(jnp.asarray(fused), measure))
+    base = _baseline(fuse_observations(draws.outputs, config, fusion), threshold, measure)
     levels = np.linspace(0.5, 1.0, int(s.anticipation.thresholds))
     candidates = np.unique(np.quantile(confidence[stream.early], levels))
     chosen = {kind: calibrate(kind, confidence, fused, base, draws.labels, stream,
-                              float(deployed.threshold), candidates,
+                              threshold, candidates,
                               float(g.ask_time), int(g.max_asks))
               for kind in SCHEDULES}
     return candidates, chosen
@@ -304,7 +312,7 @@ def _test(config, pool, draws, deployed: Setting, intentions, handovers: Handove
     motion = np.where(deployed.act, handovers.outcome.motion_time[pair], 0.0)
     asks = np.where(deployed.act, deployed.asks, int(config.gate.max_asks))
     return _Test(draws.labels, stream, np.argmax(fused, axis=-1),
-                 np.asarray(metrics.confidence(jnp.asarray(fused), deployed.measure)), base,
+                 np.asarray(metrics.confidence(jnp.asarray(fused), _gate(deployed)[0])), base,
                  code, stream.end + asks * float(config.gate.ask_time) + motion)
 
 
@@ -396,9 +404,9 @@ def _curve_point(tau0, commit, test: _Test, pair_index, motion) -> CurvePoint:
 
 def _wait_row(test: _Test, deployed: Setting) -> WaitForTheEnd:
     base = test.base
+    measure, threshold = _gate(deployed)
     return WaitForTheEnd(
-        schedule="wait_for_the_end", measure=deployed.measure,
-        threshold=float(deployed.threshold),
+        schedule="wait_for_the_end", measure=measure, threshold=threshold,
         wrong_decision_rate=float(np.mean(base.act & (base.intention != test.labels))),
         wrong_handover_rate=float(np.mean(test.base_code == episode_lib.WRONG_OBJECT)),
         success_rate=float(np.mean(test.base_code == episode_lib.SUCCESS)),

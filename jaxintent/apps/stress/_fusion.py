@@ -144,9 +144,11 @@ def compare_fusion(config: config_dict.ConfigDict, calibration: Draws, test: Dra
                     intervals.paired_bootstrap(wrong[method][c].astype(float),
                                                wrong["iop"][c].astype(float))
                     for c in range(len(coverages)))
-            first_observation[method] = first_observation[method]._replace(
-                **{f"nll_relative_vs_{reference}": intervals.paired_ratio(
-                    nll[method], nll[reference])})
+            relative = intervals.paired_ratio(nll[method], nll[reference])
+            first_observation[method] = (
+                first_observation[method]._replace(nll_relative_vs_iop=relative)
+                if reference == "iop"
+                else first_observation[method]._replace(nll_relative_vs_weighted=relative))
     return FusionComparison(measure, coverages, methods, vs_iop, first_observation)
 
 
@@ -193,6 +195,8 @@ def summary_lines(comparison: FusionComparison, coverage: float = 0.9) -> list[s
             nll = comparison.first_observation[method].nll
         else:
             rate = str(summary.methods[method].wrong_decision_rate[i])
-            nll = summary.methods[method].first_observation["nll"].estimate
+            across = summary.methods[method].first_observation["nll"]
+            assert isinstance(across, Interval)  # the NLL's, across replicates
+            nll = across.estimate
         lines.append(f"    {method:<9} wrong decisions {rate}, first-observation NLL {nll:.3f}")
     return lines

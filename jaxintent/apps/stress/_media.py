@@ -17,12 +17,12 @@ def write_figure(results, path: Path) -> Path:
     from jaxintent import plots
 
     rows = results.settings
-    curves = {}
+    curves: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for measure in dict.fromkeys(r.measure for r in rows if r.kind == "coverage"):
-        points = sorted((r.coverage, r.wrong_handover_risk) for r in rows
-                        if r.kind == "coverage" and r.measure == measure)
-        curves[measure] = tuple(np.asarray(v) for v in zip(*points, strict=True))
-    points = []
+        curve = sorted((r.coverage, r.wrong_handover_risk) for r in rows
+                       if r.kind == "coverage" and r.measure == measure)
+        curves[measure] = (np.asarray([c for c, _ in curve]), np.asarray([r for _, r in curve]))
+    points: list[tuple[str, float, float, str]] = []
     for row in rows:
         if row.kind == "ungated":
             points.append(("no gate", row.coverage, row.wrong_handover_risk, "x"))

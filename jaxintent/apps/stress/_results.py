@@ -122,7 +122,7 @@ class Video(NamedTuple):
     def to_json(self) -> dict[str, Any]:
         if not self.written:
             return {"written": False, "reason": self.reason}
-        return {"written": True, "path": self.path, "handovers": list(self.handovers)}
+        return {"written": True, "path": self.path, "handovers": list(self.handovers or ())}
 
 
 class Exceedance(NamedTuple):

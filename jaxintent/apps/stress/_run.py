@@ -38,6 +38,7 @@ from jaxintent.apps.stress._simulate import (
 )
 from jaxintent.pipeline import CLASSIFIERS, classifiers_folder, registry, trained
 from jaxintent.reliability import registry as fusion_models
+from jaxintent.robot.risk import RiskControl
 from jaxintent.scenario import Scenario
 from jaxintent.timing import Timings
 from jaxintent.world.cache import WorldCache
@@ -66,7 +67,8 @@ class StressResults(NamedTuple):
 
     def at_coverage(self, coverage: float = 0.9) -> dict[str, GateRow | None]:
         """Per confidence measure, its calibrated setting for ``coverage``."""
-        measures = dict.fromkeys(r.measure for r in self.settings if r.kind == "coverage")
+        measures = dict.fromkeys(r.measure for r in self.settings
+                                 if r.kind == "coverage" and r.measure is not None)
         return {m: next((r for r in self.settings if r.kind == "coverage"
                          and r.measure == m and r.coverage_target == coverage), None)
                 for m in measures}
@@ -124,17 +126,18 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, progress: bool = Tru
     with timings.timed("train" if reuse is None else "load_classifiers"):
         dataset = (None if reuse is not None
                    else world_lib.generate(config, progress=progress, cache=cache))
-        classifiers = trained(config, dataset, save, reuse=reuse, progress=progress)
-    moip = classifiers.params["gesture"]
+        models = trained(config, dataset, save, reuse=reuse, progress=progress)
+    moip = models.params["gesture"]
     splits = ("calibration", "test")
     with timings.timed("pool"):  # the same recordings for every replicate of a split
         noise = {split: world_lib.evaluation_noise(config, split) for split in splits}
-    main, replicates = None, []
+    main: StressResults | None = None
+    replicates: list[Replicate] = []
     for replicate in range(int(config.stress.replicates)):
         log.info("stress replicate %d of %d", replicate + 1, int(config.stress.replicates))
         partition = world_lib.voice_partition(config, replicate=replicate)
         with timings.timed("pool"):
-            pools = {split: build_pool(config, classifiers, scenario, split=split,
+            pools = {split: build_pool(config, models, scenario, split=split,
                                        partition=partition, replicate=replicate,
                                        noise=noise[split], progress=progress)
                      for split in splits}
@@ -149,6 +152,8 @@ def run(config: config_dict.ConfigDict, out: str | Path, *, progress: bool = Tru
                 replicate, tuple(r for r in results.settings
                                  if r.kind in ("deployed", "risk", "ungated")),
                 results.fusion_comparison))
+    if main is None:  # check_config: stress.replicates >= 1
+        raise ValueError(f"stress.replicates must be at least 1, got {config.stress.replicates}")
     main = main._replace(replicates=tuple(replicates),
                          risk_control=_risk_over_replicates(main, replicates))
     if main.fusion_comparison is not None:
@@ -240,26 +245,33 @@ def _risk_over_replicates(main: StressResults, replicates: list[Replicate]
     per_replicate = [main.settings] + [r.settings for r in replicates]
     summary = {}
     for row in (r for r in main.settings if r.kind == "risk"):
-        alpha = row.risk_control.alpha
+        alpha, delta = _control(row).alpha, _control(row).delta
         same = [next(r for r in rows if r.kind == "risk" and r.measure == row.measure
-                     and r.risk_control.alpha == alpha)
+                     and _control(r).alpha == alpha)
                 for rows in per_replicate]
         decision = tuple(r.wrong_decision_rate for r in same)
         handover = tuple(r.wrong_handover_rate for r in same)
         share = intervals.binomial(sum(v > alpha for v in decision), len(same))
         summary[f"{row.measure}@{alpha:g}"] = RiskOverReplicates(
-            measure=row.measure, alpha=alpha, delta=row.risk_control.delta,
+            measure=str(row.measure), alpha=alpha, delta=delta,
             replicates=len(same), test_wrong_decision_rate=decision,
             test_wrong_handover_rate=handover, coverage=tuple(r.coverage for r in same),
             thresholds=tuple(r.to_json()["threshold"] for r in same),
             replicates_exceeding_alpha=Exceedance(sum(v > alpha for v in decision),
                                                   sum(v > alpha for v in handover)),
             exceedance_share=share,
-            consistent_with_delta=bool(share.low <= row.risk_control.delta),
+            consistent_with_delta=bool(share.low <= delta),
             coverage_mean=intervals.across_seeds([r.coverage for r in same]),
             success_rate_mean=intervals.across_seeds([r.success_rate for r in same]),
             asks_per_episode_mean=intervals.across_seeds([r.asks_per_episode for r in same]))
     return summary
+
+
+def _control(row: GateRow) -> RiskControl:
+    """A risk row's Learn-then-Test settings (every row of kind "risk" has them)."""
+    if row.risk_control is None:
+        raise ValueError(f"gate row {row.kind}/{row.measure} has no risk control")
+    return row.risk_control
 
 
 def _write(results: StressResults, config, out: Path) -> None:
@@ -292,7 +304,7 @@ def summary(results: StressResults, out: Path | str = "") -> str:
              f", success {deployed.success_rate:.3f}; written to {Path(out) / 'gate.json'}"]
     for row in results.settings:
         if row.kind == "risk" and row.measure == deployed.measure:
-            rc = row.risk_control
+            rc = _control(row)
             lines.append(f"  risk-controlled (alpha {rc.alpha:g}, delta {rc.delta:g}): "
                          f"threshold {row.threshold:.7g}, test coverage {row.coverage:.3f}, "
                          f"wrong decisions {row.wrong_decision_rate:.3f}, wrong handovers "
@@ -305,15 +317,15 @@ def summary(results: StressResults, out: Path | str = "") -> str:
                          f"{r.replicates} replicates (delta {r.delta:g})")
     if results.anticipation is not None:
         wait = results.anticipation.wait_for_the_end
-        for kind, row in results.anticipation.gates.items():
-            saved = row.time_saved_s
-            tau0 = "never" if row.tau0 is None else f"{row.tau0:.4g}"
+        for kind, early in results.anticipation.gates.items():
+            saved = early.time_saved_s
+            tau0 = "never" if early.tau0 is None else f"{early.tau0:.4g}"
             lines.append(
                 f"  anticipatory ({kind}, tau0 {tau0}): early commits "
-                f"{row.early_commit_rate:.3f}, time saved {saved.estimate:.2f} s "
+                f"{early.early_commit_rate:.3f}, time saved {saved.estimate:.2f} s "
                 f"[{saved.low:.2f}, {saved.high:.2f}], wrong handovers "
-                f"{row.wrong_handover_rate:.3f} (waiting: {wait.wrong_handover_rate:.3f})"
-                f", success {row.success_rate:.3f} ({wait.success_rate:.3f})")
+                f"{early.wrong_handover_rate:.3f} (waiting: {wait.wrong_handover_rate:.3f})"
+                f", success {early.success_rate:.3f} ({wait.success_rate:.3f})")
     if results.fusion_comparison is not None:
         lines += _fusion.summary_lines(results.fusion_comparison)
     bad = results.bad_input
