@@ -336,12 +336,17 @@ def test_nothing_to_compare_is_no_row_and_no_error(tmp_path):
     for row in record["rows"]:
         for field in ("sklearn_fit_s", "sklearn_predict_s", "sklearn_accuracy", "mean_abs_dp",
                       "fit_speedup", "predict_speedup"):
-            row.pop(field)
+            row.pop(field, None)  # rows past the budget have none already
         row["sklearn"] = "skipped: fit estimated at 900 s > --sklearn-budget"
     path.write_text(json.dumps(rows.rebuilt(record)))
     (tmp_path / "broken.json").write_text("{not json")
     (tmp_path / "run-x.json").write_text(json.dumps({"runs": []}))
-    assert table.headline_rows(tmp_path) == [r for r in full if r[1] != "svm"]
+    after = table.headline_rows(tmp_path)
+    # The stripped record's svm rows are gone (another machine's svm record keeps its
+    # own); every other row is unchanged.
+    assert [r for r in after if r[1] != "svm"] == [r for r in full if r[1] != "svm"]
+    kept, before = ([r for r in rows_ if r[1] == "svm"] for rows_ in (after, full))
+    assert len(kept) < len(before) and all(r in before for r in kept)
     assert "svm: fit time" in table.render(tmp_path)  # the JAX times still scale
 
 
