@@ -126,7 +126,8 @@ def _columns(path: Path, header: list[str]) -> _Columns:
                          f"in {','.join(header)!r}")
     rest = [c for c in range(len(header)) if c not in reserved.values()]
     quality = [c for c in rest if "." in header[c]]
-    signals = [(header[c].split(".", 1)[0], header[c].split(".", 1)[1]) for c in quality]
+    signals = [(modality, signal) for modality, _, signal in
+               (header[c].partition(".") for c in quality)]
     for c, (modality, signal) in zip(quality, signals, strict=True):
         if not modality or not signal:
             raise ValueError(f"{path}: column {header[c]!r}: a quality column is named "

@@ -245,7 +245,8 @@ def _risk_over_replicates(main: StressResults, replicates: list[Replicate]
     per_replicate = [main.settings] + [r.settings for r in replicates]
     summary = {}
     for row in (r for r in main.settings if r.kind == "risk"):
-        alpha, delta = _control(row).alpha, _control(row).delta
+        control = _control(row)
+        alpha, delta = control.alpha, control.delta
         same = [next(r for r in rows if r.kind == "risk" and r.measure == row.measure
                      and _control(r).alpha == alpha)
                 for rows in per_replicate]
